@@ -1,0 +1,34 @@
+# One-command set-up: every target creates the virtual environment first if needed.
+PYTHON ?= python3.11
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install run test test-all lint perf clean
+
+$(STAMP): pyproject.toml constraints.txt
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (set PYTHON=...)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)  ## the main job: the quickstart suite and its report
+	$(VENV)/bin/bench run --suite quickstart
+
+test: $(STAMP)  ## the CI test command (slow tests deselected)
+	OMP_NUM_THREADS=1 $(PY) -m pytest -m "not slow" -q
+
+test-all: $(STAMP)
+	OMP_NUM_THREADS=1 $(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+perf: $(STAMP)
+	$(VENV)/bin/bench perf bcnd
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

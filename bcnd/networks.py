@@ -1,0 +1,167 @@
+"""Ensembles of MLPs held as stacked weights, with a hand-written backward pass.
+
+All E members' parameters live in one contiguous (E, P) tensor; each layer's weight is a view
+of shape (E, in, out), so a layer of the whole ensemble is one ``torch.baddbmm``. The backward
+pass is written out by hand (it is short for an MLP) because autograd's per-op bookkeeping costs
+more than the matrix products themselves at batch 128 on one CPU core, and because the flat
+layout lets a fused Adam update all parameters of all members with a handful of tensor ops.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+
+ACTIVATION_FORWARD = {"tanh": torch.tanh_, "relu": torch.relu_}
+
+
+def param_count(layer_sizes: Sequence[int], extra_dim: int = 0) -> int:
+    """Number of parameters of one member: all weights and biases plus ``extra_dim``."""
+    sizes = tuple(layer_sizes)
+    return sum(i * o + o for i, o in zip(sizes[:-1], sizes[1:])) + extra_dim
+
+
+class StackedMLP:
+    """E independent MLPs ``layer_sizes[0] -> ... -> layer_sizes[-1]`` as one tensor program.
+
+    Attributes:
+        params: (E, P) tensor holding every member's parameters.
+        weights: per layer, an (E, in, out) view of ``params``.
+        biases: per layer, an (E, 1, out) view of ``params``.
+        extra: an (E, 1, extra_dim) view (the Gaussian heads' log-std), or ``None``.
+        grads: (E, P) gradient buffer with the same layout (training only), or ``None``.
+    """
+
+    def __init__(
+        self,
+        n_models: int,
+        layer_sizes: Sequence[int],
+        activation: str = "tanh",
+        extra_dim: int = 0,
+        device: torch.device | str = "cpu",
+        params: torch.Tensor | None = None,
+    ) -> None:
+        """Allocate zeroed parameters, or wrap ``params`` of shape (n_models, P) without copying."""
+        if activation not in ACTIVATION_FORWARD:
+            raise ValueError(f"activation must be tanh or relu, got {activation!r}")
+        self.layer_sizes = tuple(int(s) for s in layer_sizes)
+        self.activation = activation
+        self.extra_dim = int(extra_dim)
+        self.n_models = int(n_models)
+        n_params = param_count(self.layer_sizes, self.extra_dim)
+        if params is None:
+            params = torch.zeros(self.n_models, n_params, device=device)
+        elif tuple(params.shape) != (self.n_models, n_params) or not params.is_contiguous():
+            raise ValueError(
+                f"params must be a contiguous ({self.n_models}, {n_params}) tensor, "
+                f"got {tuple(params.shape)}"
+            )
+        self.params = params
+        self.weights, self.biases, self.extra = self._views(params)
+        self.grads: torch.Tensor | None = None
+        self._act = ACTIVATION_FORWARD[activation]
+
+    @property
+    def device(self) -> torch.device:
+        """The device the parameters live on."""
+        return self.params.device
+
+    def _views(
+        self, flat: torch.Tensor
+    ) -> tuple[list[torch.Tensor], list[torch.Tensor], torch.Tensor | None]:
+        n = flat.shape[0]
+        weights, biases, offset = [], [], 0
+        for fan_in, fan_out in zip(self.layer_sizes[:-1], self.layer_sizes[1:]):
+            weights.append(flat[:, offset : offset + fan_in * fan_out].view(n, fan_in, fan_out))
+            offset += fan_in * fan_out
+            biases.append(flat[:, offset : offset + fan_out].view(n, 1, fan_out))
+            offset += fan_out
+        extra = flat[:, offset:].view(n, 1, self.extra_dim) if self.extra_dim else None
+        return weights, biases, extra
+
+    def enable_grads(self) -> None:
+        """Allocate the gradient buffer that :meth:`backward` writes into."""
+        if self.grads is None:
+            self.grads = torch.zeros_like(self.params)
+            self._grad_weights, self._grad_biases, self.grad_extra = self._views(self.grads)
+
+    def init_xavier_(
+        self, generators: Sequence[torch.Generator], members_per_generator: int, extra_value: float
+    ) -> None:
+        """Re-initialise in place: Glorot-uniform weights (gain 1), zero biases.
+
+        Members ``[g*K, (g+1)*K)`` draw from ``generators[g]`` (K = members_per_generator), layer
+        by layer, so a fit's initialisation does not depend on which other fits share the batch.
+        """
+        if len(generators) * members_per_generator != self.n_models:
+            raise ValueError("generators x members_per_generator must equal n_models")
+        k = members_per_generator
+        for g, gen in enumerate(generators):
+            rows = slice(g * k, (g + 1) * k)
+            for weight in self.weights:
+                fan_in, fan_out = weight.shape[1], weight.shape[2]
+                bound = math.sqrt(6.0 / (fan_in + fan_out))
+                draw = torch.rand(
+                    (k, fan_in, fan_out), generator=gen, device=self.device, dtype=weight.dtype
+                )
+                weight[rows] = draw.mul_(2.0 * bound).sub_(bound)
+            for bias in self.biases:
+                bias[rows] = 0.0
+            if self.extra is not None:
+                self.extra[rows] = extra_value
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Outputs (E, n, out) for inputs (E, n, in), or for shared inputs (n, in)."""
+        h = x
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(bias, h, weight) if h.dim() == 3 else torch.matmul(h, weight) + bias
+            if i < last:
+                h = self._act(h)
+        return h
+
+    def forward_train(self, x: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """Like :meth:`forward` for (E, B, in) inputs; also returns the hidden activations."""
+        hidden = []
+        h = x
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(bias, h, weight)
+            if i < last:
+                h = self._act(h)
+                hidden.append(h)
+        return hidden, h
+
+    def backward(self, x: torch.Tensor, hidden: list[torch.Tensor], grad_out: torch.Tensor) -> None:
+        """Write d loss / d (weights, biases) into :attr:`grads` given d loss / d output.
+
+        ``grad_out`` is consumed (modified in place). The ``extra`` part of the buffer is left to
+        the caller (the head computes it).
+        """
+        grad = grad_out
+        inputs = [x, *hidden]
+        for i in range(len(self.weights) - 1, -1, -1):
+            torch.bmm(inputs[i].transpose(1, 2), grad, out=self._grad_weights[i])
+            torch.sum(grad, dim=1, keepdim=True, out=self._grad_biases[i])
+            if i > 0:
+                grad = torch.bmm(grad, self.weights[i].transpose(1, 2))
+                grad = _activation_backward(self.activation, grad, inputs[i])
+
+    def select(self, index: torch.Tensor) -> StackedMLP:
+        """A new ensemble holding copies of the members at ``index`` (1-D long tensor)."""
+        return StackedMLP(
+            int(index.numel()),
+            self.layer_sizes,
+            self.activation,
+            self.extra_dim,
+            params=self.params.index_select(0, index).contiguous(),
+        )
+
+
+def _activation_backward(activation: str, grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    # The fused ATen kernels take the activation's output, which is what the forward kept.
+    if activation == "tanh":
+        return torch.ops.aten.tanh_backward(grad, out)
+    return torch.ops.aten.threshold_backward(grad, out, 0.0)

@@ -1,0 +1,61 @@
+"""Build a method's :class:`~bench.methods.MethodInput` from a dataset and its declaration.
+
+Annotations are derived from the dataset, as the paper's baselines use them (appendix A.3):
+confidence is 1 for pairs from eps = 0 demonstrations and 0 otherwise, revealed for a
+seeded random ``labelled_fraction`` of pairs (NaN elsewhere); ranking is per episode, by
+eps, smaller eps ranking higher (rank 0 is best; equal eps share a rank).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.datasets import NoisyDataset
+from bench.methods import Info, MethodInput
+from bench.tasks import get_task
+
+
+def confidence_labels(ds: NoisyDataset, labelled_fraction: float,
+                      rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(confidence with NaN where unlabelled, labelled mask)."""
+    if not 0.0 < labelled_fraction <= 1.0:
+        raise ValueError(f"labelled fraction must lie in (0, 1], got {labelled_fraction}")
+    conf = (ds.eps == 0.0).astype(np.float64)
+    labelled = rng.random(ds.n_pairs) < labelled_fraction
+    return np.where(labelled, conf, np.nan), labelled
+
+
+def episode_ranking(ds: NoisyDataset) -> np.ndarray:
+    """Dense rank of every episode by its eps (0 = smallest eps = best)."""
+    eps_per_episode = ds.eps[ds.episode_starts]
+    levels = np.unique(eps_per_episode)
+    return np.searchsorted(levels, eps_per_episode).astype(np.int64)
+
+
+def method_input(ds: NoisyDataset, needs: frozenset[str], *, seed: int,
+                 labelled_fraction: float = 0.2, env_step_budget: int = 0) -> MethodInput:
+    """Exactly the information in ``needs``; everything else stays withheld."""
+    task = get_task(ds.spec.task)
+    obs_space, act_space = task.spaces()
+    kwargs: dict = {}
+    if Info.PAIRS in needs:
+        kwargs.update(_observations=ds.observations.astype(np.float32),
+                      _actions=ds.actions.copy(), _episode_starts=ds.episode_starts.copy(),
+                      _next_observations=ds.next_observations.astype(np.float32),
+                      _terminations=ds.terminations.copy(), _truncations=ds.truncations.copy())
+    if Info.REWARDS in needs:
+        kwargs["_rewards"] = ds.rewards.copy()
+    if Info.CONFIDENCE in needs:
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
+        kwargs["_confidence"], kwargs["_labelled"] = confidence_labels(ds, labelled_fraction, rng)
+    if Info.RANKING in needs:
+        kwargs["_ranking"] = episode_ranking(ds)
+    if Info.NOISE_FLAGS in needs:
+        kwargs["_noise_flags"] = ds.nonoptimal.copy()
+    if Info.NOISE_LEVEL in needs:
+        kwargs["_noise_level"] = ds.eps.copy()
+    if Info.ENV in needs:
+        kwargs["_make_env"] = task.make_env
+        kwargs["env_step_budget"] = int(env_step_budget)
+    return MethodInput(given=frozenset(needs), observation_space=obs_space,
+                       action_space=act_space, seed=seed, **kwargs)

@@ -1,0 +1,41 @@
+"""Printable listings for ``bench list``."""
+
+from __future__ import annotations
+
+
+def listing(what: str) -> list[str]:
+    """Lines describing every registered method, suite, task, noise model or profile."""
+    if what == "methods":
+        from bench.methods import load_methods
+
+        reg = load_methods()
+        return [f"{n:<14} [{reg.spec(n).kind}] needs {','.join(sorted(reg.spec(n).needs))}: "
+                f"{reg.spec(n).description}" for n in reg]
+    if what == "suites":
+        from bench.suites import SUITES
+
+        return [f"{n:<11} {SUITES.spec(n).description}" for n in SUITES]
+    if what == "profiles":
+        from bench.suites import PROFILES
+
+        return [f"{n:<6} {PROFILES.spec(n).description}" for n in PROFILES]
+    if what == "tasks":
+        import json
+
+        from bench.tasks import TASKS
+
+        lines = []
+        for n in TASKS:
+            task = TASKS.spec(n)
+            path = task.expert_dir / "card.json"
+            if path.exists():
+                refs = json.loads(path.read_text()).get("references", {})
+                ref = (f"expert {refs['expert']['mean']:.1f}, random {refs['random']['mean']:.1f}"
+                       if refs else "no references")
+            else:
+                ref = "no expert yet"
+            lines.append(f"{n:<15} {task.family:<8} {ref}")
+        return lines
+    from bench.noise import NOISE
+
+    return [f"{n:<15} {NOISE.spec(n).description}" for n in NOISE]

@@ -1,0 +1,141 @@
+"""Executing cells: dataset -> method input -> fit -> seeded evaluation -> result record.
+
+This module is what executors ship to workers.  A *job* is a list of cells that one
+``fit_many`` call can train together (same method variant, task and N); methods without a
+batched trainer get one cell per job.  Failures become ``failed`` records with their
+traceback, so one bad cell never stops a suite.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import traceback
+from dataclasses import dataclass
+from datetime import datetime, timezone
+
+import numpy as np
+
+from bench.access import method_input
+from bench.datasets import DatasetSpec, NoisyDataset, build, load, table1_spec
+from bench.evaluation import evaluate, policy_act
+from bench.experts import load_expert, package_versions
+from bench.methods import Method, get_method
+from bench.records import ResultRecord
+from bench.suites import PROFILES, Cell, Profile
+from bench.tasks import get_task
+
+EVAL_BASE_SEED = 0  # every cell is evaluated on the same episodes as the reference returns
+
+
+@dataclass(frozen=True)
+class Job:
+    """Cells trained together; ``git_commit`` is filled in by the driver."""
+
+    cells: tuple[Cell, ...]
+    git_commit: str = ""
+
+
+def dataset_spec(cell: Cell) -> DatasetSpec:
+    """The dataset a cell trains on (shared by all methods at the same coordinates)."""
+    if cell.eps is None:
+        return dataclasses.replace(table1_spec(cell.task, seed=cell.seed), n_pairs=cell.n_pairs)
+    return DatasetSpec(task=cell.task, noise=cell.noise, eps=float(cell.eps),
+                       n_pairs=cell.n_pairs, seed=cell.seed)
+
+
+def dataset_id(cell: Cell) -> str:
+    return dataset_spec(cell).dataset_id(load_expert(get_task(cell.task)).sha256)
+
+
+def make_method(cell: Cell, profile: Profile) -> Method:
+    """The method object with the cell's resolved config."""
+    cls = get_method(cell.method)
+    return cls(cls.configure(profile, dict(cell.overrides)))
+
+
+def _demonstrator(ds: NoisyDataset) -> dict:
+    task = get_task(ds.spec.task)
+    ret = ds.meta["demonstrator_return"]["mean"]
+    return {"id": ds.dataset_id, "checksum": ds.checksum, "demonstrator_return": ret,
+            "demonstrator_normalized": None if ret is None else float(task.normalize(ret))}
+
+
+def _record(cell: Cell, job: Job, method: Method | None, status: str, **fields) -> ResultRecord:
+    return ResultRecord(
+        cell_id=cell.cell_id, suite=cell.suite, profile=cell.profile, method=cell.method,
+        label=cell.label, kind=getattr(method, "kind", "imitation"), task=cell.task,
+        noise=cell.noise, eps=cell.eps, n_pairs=cell.n_pairs, seed=cell.seed, status=status,
+        config=method.config.to_dict() if method is not None else dict(cell.overrides),
+        versions=package_versions(), git_commit=job.git_commit,
+        created=datetime.now(timezone.utc).isoformat(timespec="seconds"), **fields)
+
+
+def _failed(cell: Cell, job: Job, method: Method | None, exc: BaseException,
+            dataset: dict | None = None) -> ResultRecord:
+    return _record(cell, job, method, "failed", dataset=dataset or {},
+                   error={"type": type(exc).__name__, "message": str(exc)[:2000],
+                          "traceback": traceback.format_exc()})
+
+
+def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
+            torch_threads: int = 1) -> list[ResultRecord]:
+    """Fit and evaluate every cell of ``job``; never raises for a cell's own failure."""
+    import torch
+
+    torch.set_num_threads(torch_threads)
+    cells = job.cells
+    profile = PROFILES.spec(cells[0].profile)
+    try:
+        method = make_method(cells[0], profile)
+    except Exception as exc:  # noqa: BLE001 - recorded, the suite goes on
+        return [_failed(c, job, None, exc) for c in cells]
+    loaded, inputs = [], []
+    try:
+        for cell in cells:
+            ds_id = dataset_id(cell)
+            ds = (datasets or {}).get(ds_id) or load(ds_id)
+            loaded.append(ds)
+            inputs.append(method_input(ds, method.needs, seed=cell.seed,
+                                       env_step_budget=profile.env_steps))
+    except Exception as exc:  # noqa: BLE001
+        return [_failed(c, job, method, exc) for c in cells]
+    start = time.perf_counter()
+    try:
+        fits = method.fit_many(inputs) if len(inputs) > 1 else [method.fit(inputs[0])]
+    except Exception as exc:  # noqa: BLE001
+        return [_failed(c, job, method, exc, _demonstrator(d)) for c, d in zip(cells, loaded)]
+    fit_wall = (time.perf_counter() - start) / len(cells)
+    records = []
+    for cell, ds, fit in zip(cells, loaded, fits):
+        task = get_task(cell.task)
+        try:
+            ev = evaluate(task, policy_act(fit.policy, deterministic=True),
+                          profile.eval_episodes, base_seed=EVAL_BASE_SEED)
+            normalized = [float(x) for x in np.atleast_1d(task.normalize(np.array(ev.returns)))]
+            records.append(_record(
+                cell, job, method, "ok", dataset=_demonstrator(ds),
+                given=sorted(method.needs), returns=list(ev.returns), normalized=normalized,
+                compute={"wall_s": round(fit_wall + ev.wall_s, 3),
+                         "fit_wall_s": round(fit_wall, 3), "eval_wall_s": round(ev.wall_s, 3),
+                         "env_steps": int(fit.env_steps), "grad_steps": int(fit.grad_steps),
+                         "eval_env_steps": ev.env_steps, "batched_fits": len(cells),
+                         "eval_steps_per_s": round(ev.steps_per_second, 1)}))
+        except Exception as exc:  # noqa: BLE001
+            records.append(_failed(cell, job, method, exc, _demonstrator(ds)))
+    return records
+
+
+def ensure_datasets(cells: list[Cell], n_envs: int = 16, progress=None) -> dict[str, str]:
+    """Build every dataset the cells need, once each; returns {dataset id: spec summary}."""
+    seen: dict[str, str] = {}
+    for cell in cells:
+        spec = dataset_spec(cell)
+        ds_id = spec.dataset_id(load_expert(get_task(cell.task)).sha256)
+        if ds_id in seen:
+            continue
+        build(spec, n_envs=n_envs)
+        seen[ds_id] = f"{cell.task} {cell.noise} eps={cell.eps} N={cell.n_pairs} seed={cell.seed}"
+        if progress is not None:
+            progress(ds_id)
+    return seen

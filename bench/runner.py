@@ -1,0 +1,208 @@
+"""``bench run``: expand a suite, skip finished cells, run the rest, write records, report.
+
+Resume is by construction: a cell's record is ``records/<cell_id>.json``, written atomically
+when the cell ends, so a rerun after Ctrl-C or ``kill -9`` finds exactly the finished cells
+and recomputes only the others (failed cells are retried).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from bench.cellwork import Job, ensure_datasets
+from bench.errors import BenchError
+from bench.methods import load_methods
+from bench.records import RecordError, git_commit, read_record, write_record
+from bench.suites import PROFILES, SUITES, Cell, Profile
+
+FILTER_KEYS = ("method", "label", "task", "noise", "eps", "n_pairs", "seed")
+
+
+def parse_filter(expr: str):
+    """``key=value``, ``key!=value`` or ``key~substring`` terms joined by commas (all must hold)."""
+    terms = []
+    for raw in expr.split(","):
+        raw = raw.strip()
+        for op in ("!=", "~", "="):
+            if op in raw:
+                key, value = (s.strip() for s in raw.split(op, 1))
+                break
+        else:
+            raise BenchError(f"filter term {raw!r} needs key=value, key!=value or key~text "
+                             f"(keys: {', '.join(FILTER_KEYS)})")
+        if key not in FILTER_KEYS:
+            raise BenchError(f"unknown filter key {key!r}; use one of {', '.join(FILTER_KEYS)}")
+        terms.append((key, op, value))
+
+    def matches(cell: Cell) -> bool:
+        row = cell.as_row()
+        for key, op, value in terms:
+            have = row[key]
+            if op == "~":
+                ok = value.lower() in str(have).lower()
+            else:
+                if isinstance(have, float) or key in ("n_pairs", "seed"):
+                    try:
+                        same = have is not None and abs(float(have) - float(value)) < 1e-9
+                    except ValueError:
+                        same = str(have) == value
+                else:
+                    same = str(have).lower() == value.lower()
+                ok = same if op == "=" else not same
+            if not ok:
+                return False
+        return True
+
+    return matches
+
+
+def resolve(suite_name: str, profile_name: str | None, filter_expr: str | None
+            ) -> tuple[Profile, list[Cell]]:
+    """(profile, cells) of a suite after filtering; one-line errors for bad names."""
+    suite = SUITES.spec(suite_name)
+    profile = PROFILES.spec(profile_name or suite.default_profile)
+    cells = suite.cells(profile)
+    if filter_expr:
+        keep = parse_filter(filter_expr)
+        cells = [c for c in cells if keep(c)]
+        if not cells:
+            raise BenchError(f"filter {filter_expr!r} matches none of the cells of {suite_name}; "
+                             "see `bench run --suite S --dry-run` for the cells")
+    return profile, cells
+
+
+def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
+    """Batch cells one ``fit_many`` can train together (same variant, task, N)."""
+    methods = load_methods()
+    groups: dict[tuple, list[Cell]] = {}
+    for cell in cells:
+        cls = methods.spec(cell.method)
+        key = ((cell.method, cell.label, cell.overrides, cell.task, cell.n_pairs)
+               if cls.supports_batched_fits else (cell.cell_id,))
+        groups.setdefault(key, []).append(cell)
+    commit = git_commit()
+    jobs = []
+    for group in groups.values():
+        for i in range(0, len(group), max_batch):
+            jobs.append(Job(tuple(group[i:i + max_batch]), commit))
+    return jobs
+
+
+def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
+    """Rough compute: member-sample updates for the BC family, env steps for the rest."""
+    samples = env = 0.0
+    for c in cells:
+        overrides = dict(c.overrides)
+        if c.method in ("bc-single", "bc-ensemble", "bcnd", "bc-clean"):
+            k = overrides.get("K", 1 if c.method in ("bc-single", "bc-clean") else 5)
+            m = overrides.get("M", 5 if c.method == "bcnd" else 1)
+            per_member = c.n_pairs / k if c.method == "bcnd" else c.n_pairs
+            n_total = c.n_pairs * (21 if c.eps is None else 1)
+            per_member *= n_total / c.n_pairs
+            samples += k * m * per_member * profile.epochs
+        else:
+            env += profile.env_steps
+        env += profile.eval_episodes * 1000
+    return {"member_samples": samples, "env_steps": env,
+            # measured rates on one core: ~500k member-samples/s, ~1,000 env steps/s with a
+            # learner in the loop
+            "cpu_hours": (samples / 5e5 + env / 1e3) / 3600}
+
+
+def _check_results_dir(path: Path) -> Path:
+    try:
+        (path / "records").mkdir(parents=True, exist_ok=True)
+        probe = path / "records" / f".probe{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise BenchError(f"results folder {path} is not writable ({exc.strerror}); pass "
+                         "--results DIR with a writable folder") from None
+    return path / "records"
+
+
+def finished_ids(records_dir: Path) -> set[str]:
+    """Cell ids with an ``ok`` record; a corrupted record is an error naming the file."""
+    done = set()
+    for path in records_dir.glob("*.json"):
+        rec = read_record(path)  # raises RecordError naming the file
+        if rec.status == "ok":
+            done.add(rec.cell_id)
+    return done
+
+
+def main(args: argparse.Namespace) -> None:
+    """Entry of ``bench run`` (arguments as built by :func:`bench.cli.build_parser`)."""
+    profile, cells = resolve(args.suite, args.profile, args.filter)
+    methods = load_methods()
+    missing = sorted({c.method for c in cells if c.method not in methods})
+    if args.dry_run:
+        est = estimate(profile, cells)
+        print(f"suite {args.suite}, profile {profile.name}: {len(cells)} cells")
+        for c in cells:
+            flag = "  (method not registered)" if c.method not in methods else ""
+            eps = "pooled" if c.eps is None else f"{c.eps:.2f}"
+            print(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} N={c.n_pairs:<7} "
+                  f"seed={c.seed}{flag}")
+        print(f"estimate: {est['member_samples']:.3g} member-sample updates, "
+              f"{est['env_steps']:.3g} env steps, ~{est['cpu_hours']:.2f} CPU-hours on one core")
+        return
+    if missing:
+        raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "
+                         f"with --filter, e.g. --filter method=bcnd (see `bench list methods`)")
+    results = Path(args.results or Path("results") / args.suite)
+    records_dir = _check_results_dir(results)
+    try:
+        done = finished_ids(records_dir)
+    except RecordError as exc:
+        raise BenchError(str(exc)) from None
+    pending = [c for c in cells if c.cell_id not in done]
+    print(f"suite {args.suite} ({profile.name}): {len(cells)} cells, {len(cells) - len(pending)} "
+          f"already done, {len(pending)} to run -> {results}", flush=True)
+    if pending:
+        _run_pending(args, profile, pending, records_dir)
+    if not args.no_report:
+        import reports
+
+        path = reports.write_report(results, formats=("md",))
+        print(f"report: {path}")
+
+
+def _run_pending(args, profile: Profile, pending: list[Cell], records_dir: Path) -> None:
+    from tqdm import tqdm
+
+    t0 = time.time()
+    built = ensure_datasets(pending)
+    print(f"datasets ready: {len(built)} ({time.time() - t0:.0f} s)", flush=True)
+    jobs = group_jobs(pending)
+    if args.executor == "ray":
+        from bench.executors import RayExecutor
+
+        executor = RayExecutor(jobs=args.jobs, address=args.ray_address)
+    else:
+        from bench.executors import LocalExecutor
+
+        executor = LocalExecutor(jobs=args.jobs)
+    failures = []
+    bar = tqdm(total=len(pending), unit="cell", file=sys.stdout, dynamic_ncols=True)
+    try:
+        for records in executor.run(jobs):
+            for rec in records:
+                write_record(rec, records_dir)
+                if rec.status == "failed":
+                    failures.append(rec)
+                bar.set_postfix_str(f"{rec.label} {rec.task} eps={rec.eps}: "
+                                    + (f"{rec.score:.3f}" if rec.status == "ok" else "FAILED"))
+                bar.update(1)
+    finally:
+        bar.close()
+        if hasattr(executor, "shutdown"):
+            executor.shutdown()
+    if failures:
+        print(f"{len(failures)} cell(s) failed (records kept; rerun retries them):")
+        for rec in failures:
+            print(f"  {rec.cell_id}: {rec.error['type']}: {rec.error['message'].splitlines()[0]}")

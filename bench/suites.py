@@ -1,0 +1,161 @@
+"""Suites as plain data: each expands to cells (method x task x noise x eps x N x seed).
+
+The paper's experiments (section 6, appendix A.4/A.6) plus ``quickstart`` (the README's main
+job) and ``smoke`` (the tests' end-to-end path).  A profile scales epochs, env-step budgets,
+seeds and evaluation episodes; ``paper`` follows the paper and is the paper suites' default.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from bench.registry import Registry
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How much compute a suite run spends.
+
+    Attributes:
+        epochs: training epochs per iteration for the BC family (paper: 500).
+        seeds: runs per setting (paper: 5; a suite may fix its own, Table 2 used 3).
+        eval_episodes: evaluation episodes per cell (the paper does not say; 50 here).
+        env_steps: environment-step budget of interaction methods.
+        max_pairs: cap on N (smoke runs only), None for no cap.
+    """
+
+    name: str
+    epochs: int
+    seeds: int
+    eval_episodes: int
+    env_steps: int
+    max_pairs: int | None = None
+    description: str = ""
+
+
+PROFILES: Registry[Profile] = Registry("profile")
+for _p in [
+    Profile("paper", epochs=500, seeds=5, eval_episodes=50, env_steps=1_000_000,
+            description="the paper's settings (500 epochs, 5 runs; 1M env steps)"),
+    Profile("quick", epochs=100, seeds=2, eval_episodes=10, env_steps=200_000,
+            description="a fifth of the epochs, 2 seeds, 10 eval episodes, 200k env steps"),
+    Profile("smoke", epochs=2, seeds=1, eval_episodes=2, env_steps=2_048, max_pairs=1_000,
+            description="end-to-end plumbing check: minutes, numbers meaningless"),
+]:
+    PROFILES.register(_p.name, _p)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A method as a suite row: registered name, display label, config overrides."""
+
+    method: str
+    label: str
+    overrides: tuple[tuple[str, Any], ...] = ()
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One unit of work: fit one method variant on one dataset, evaluate, record."""
+
+    suite: str
+    profile: str
+    method: str
+    label: str
+    overrides: tuple[tuple[str, Any], ...]
+    task: str
+    noise: str
+    eps: float | None  # None: pooled Table 1 data
+    n_pairs: int
+    seed: int
+
+    @property
+    def cell_id(self) -> str:
+        """Stable id: hash of everything that defines the cell, readable prefix."""
+        key = json.dumps(asdict(self), sort_keys=True, default=str)
+        digest = hashlib.sha256(key.encode()).hexdigest()[:12]
+        eps = "pooled" if self.eps is None else f"eps{int(round(self.eps * 1000)):04d}"
+        label = "".join(c if c.isalnum() else "_" for c in self.label)
+        return f"{self.task}-{self.noise}-{eps}-n{self.n_pairs}-{label}-s{self.seed}-{digest}"
+
+    def as_row(self) -> dict[str, Any]:
+        return {"method": self.method, "label": self.label, "task": self.task,
+                "noise": self.noise, "eps": self.eps, "n_pairs": self.n_pairs,
+                "seed": self.seed}
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A grid of cells; ``eps=(None,)`` with ``pooled=True`` means the Table 1 data."""
+
+    name: str
+    description: str
+    variants: tuple[Variant, ...]
+    tasks: tuple[str, ...]
+    noises: tuple[str, ...] = ("uniform",)
+    eps: tuple[float | None, ...] = (0.0,)
+    n_pairs: tuple[int, ...] = (50_000,)
+    seeds: int | None = None  # runs under the paper profile; None: the profile's
+    default_profile: str = "paper"
+    pooled: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def cells(self, profile: Profile) -> list[Cell]:
+        """Every cell of the suite under ``profile``, in a stable order."""
+        # a suite's own run count is the paper's (Table 2: 3 runs); other profiles keep theirs
+        n_seeds = self.seeds if self.seeds is not None and profile.name == "paper" else (
+            profile.seeds)
+        out = []
+        for task in self.tasks:
+            for noise in self.noises:
+                for eps in self.eps:
+                    for n in self.n_pairs:
+                        if profile.max_pairs is not None:
+                            n = min(n, profile.max_pairs)
+                        for seed in range(n_seeds):
+                            for v in self.variants:
+                                out.append(Cell(self.name, profile.name, v.method, v.label,
+                                                v.overrides, task, noise, eps, n, seed))
+        return out
+
+
+MUJOCO = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4", "Ant-v4")
+DISCRETE = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v2")
+BC_FAMILY = (Variant("bc-single", "BC-Single"), Variant("bc-ensemble", "BC-Ensemble"),
+             Variant("bcnd", "BCND"))
+EPS_GRID = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
+
+SUITES: Registry[Suite] = Registry("suite")
+for _s in [
+    Suite("fig2", "Figure 2 A-C: score vs eps, three noise kinds, N=50,000, MuJoCo",
+          BC_FAMILY, MUJOCO, noises=("uniform", "gaussian", "zero"), eps=EPS_GRID),
+    Suite("fig2d", "Figure 2 D: score vs N at eps=0.3, uniform noise, MuJoCo",
+          BC_FAMILY, MUJOCO, eps=(0.3,), n_pairs=(5_000, 10_000, 50_000, 100_000)),
+    Suite("table2", "Table 2: K / K_old ablation, N=50,000, uniform noise at eps=0.3 "
+          "(the caption gives no eps; 0.3 is our reading), 3 runs",
+          (Variant("bc-single", "BC-Single"), Variant("bc-ensemble", "BC-Ensemble(K=5)"),
+           Variant("bcnd", "BCND(K=1,K_old=1)", (("K", 1), ("K_old", 1))),
+           Variant("bcnd", "BCND(K=5,K_old=1)", (("K", 5), ("K_old", 1))),
+           Variant("bcnd", "BCND(K=1,K_old=5)", (("K", 1), ("K_old", 5))),
+           Variant("bcnd", "BCND(K=5,K_old=5)", (("K", 5), ("K_old", 5)))),
+          MUJOCO, eps=(0.3,), seeds=3),
+    Suite("fig3", "Figure 3: score vs eps on the four discrete tasks, uniform noise",
+          BC_FAMILY, DISCRETE, eps=EPS_GRID),
+    Suite("table1", "Table 1: pooled data (10,000 pairs at each eps in 0, 0.05, ..., 1), "
+          "interaction baselines vs BCND",
+          (Variant("ic-gail", "IC-GAIL"), Variant("2iwil", "2IWIL"), Variant("t-rex", "T-REX"),
+           Variant("gail", "GAIL"), Variant("dril", "DRIL"), Variant("bcnd", "BCND")),
+          ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,),
+          pooled=True),
+    Suite("quickstart", "README main job: Hopper, uniform noise, three eps, BC-Single / "
+          "BC-Ensemble / BCND, N=20,000, quick profile",
+          BC_FAMILY, ("Hopper-v4",), eps=(0.1, 0.3, 0.5), n_pairs=(20_000,),
+          default_profile="quick"),
+    Suite("smoke", "end-to-end plumbing check used by the tests (about a minute)",
+          BC_FAMILY, ("Hopper-v4",), eps=(0.2,), n_pairs=(1_000,),
+          default_profile="smoke"),
+]:
+    SUITES.register(_s.name, _s)

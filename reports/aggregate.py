@@ -1,0 +1,253 @@
+"""Turn result records into pandas frames: per-cell rows, per-setting means, IQM intervals.
+
+Conventions (stated in every report):
+
+* A cell's score is ``record.score``, the mean normalised return over its evaluation episodes.
+* Per setting (suite, label, kind, task, noise, eps, n_pairs) we report the mean and the
+  *population* standard deviation (``ddof=0``) of the cell scores over seeds, i.e. the spread
+  of the runs we have, as the paper reports "mean and standard deviation over N experiments".
+* IQM (interquartile mean) with a 95% stratified-bootstrap CI is computed with rliable.
+  Its score matrices have shape (runs, problems): runs are seeds, and a *problem* is one
+  (task, noise, eps, n_pairs) setting. Per label and task the problems are that task's
+  settings; "all tasks" pools every problem of the label. rliable resamples with the global
+  ``np.random``; we seed it per estimate and restore the caller's state afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+import pandas as pd
+
+from bench.records import ResultRecord
+from reports import paper
+
+#: The coordinates that define one setting (a table cell); seeds are aggregated over.
+KEYS: list[str] = ["suite", "label", "kind", "task", "noise", "eps", "n_pairs"]
+#: A problem for the IQM: one setting of one task.
+PROBLEM: list[str] = ["task", "noise", "eps", "n_pairs"]
+ALL_TASKS = "all tasks"
+
+_COMPUTE = ("wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps", "eval_env_steps")
+
+
+def records_frame(records: Iterable[ResultRecord]) -> pd.DataFrame:
+    """One row per record (ok and failed) with its coordinates, score, compute and error.
+
+    ``eps`` is NaN for pooled (Table 1) data; ``score`` is NaN for failed cells.
+    """
+    rows = []
+    for r in records:
+        err = r.error or {}
+        message = str(err.get("message", "") or "").strip()
+        ds = r.dataset or {}
+        comp = r.compute or {}
+        rows.append({
+            "cell_id": r.cell_id, "suite": r.suite, "profile": r.profile, "method": r.method,
+            "label": r.label, "kind": r.kind, "task": r.task, "noise": r.noise,
+            "eps": float("nan") if r.eps is None else float(r.eps),
+            "n_pairs": int(r.n_pairs), "seed": int(r.seed), "status": r.status,
+            "score": r.score if r.status == "ok" else float("nan"),
+            "n_episodes": len(r.normalized),
+            "given": ", ".join(r.given) if r.given else "",
+            "dataset_id": ds.get("id"),
+            "demonstrator_normalized": _float(ds.get("demonstrator_normalized")),
+            **{k: _float(comp.get(k)) for k in _COMPUTE},
+            "created": r.created, "git_commit": r.git_commit,
+            "error_type": str(err.get("type", "") or ""),
+            "error_message": message.splitlines()[0] if message else "",
+        })
+    columns = ["cell_id", "suite", "profile", "method", "label", "kind", "task", "noise", "eps",
+               "n_pairs", "seed", "status", "score", "n_episodes", "given", "dataset_id",
+               "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "error_type",
+               "error_message"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _float(value: object) -> float:
+    try:
+        return float("nan") if value is None else float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def ok_cells(frame: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """The finished cells with a finite score, one per (setting, seed), and notes on drops.
+
+    When several records share a setting and seed (a cell rerun under a changed config), the
+    most recently created one is kept.
+    """
+    notes = []
+    ok = frame[frame["status"] == "ok"]
+    bad = ok[~np.isfinite(ok["score"].astype(float))]
+    if len(bad):
+        notes.append(f"{len(bad)} finished cell(s) without a finite score were left out "
+                     f"(e.g. {bad['cell_id'].iloc[0]}).")
+    ok = ok[np.isfinite(ok["score"].astype(float))]
+    ok = ok.sort_values("created", kind="stable")
+    dup = ok.duplicated(subset=[*KEYS, "seed"], keep="last")
+    if dup.any():
+        notes.append(f"{int(dup.sum())} record(s) repeat a setting and seed; the newest of each "
+                     "was kept.")
+    return ok[~dup].reset_index(drop=True), notes
+
+
+def aggregate(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per setting (:data:`KEYS`): mean, population std (ddof=0), n seeds, and references.
+
+    Takes a :func:`records_frame` (failed cells are ignored). Adds the noisy demonstrator's
+    normalised score (mean/std over the distinct datasets used) and, for ``table1`` /
+    ``table2`` suites, the paper's mean/std and the difference ``mean - paper_mean``.
+    """
+    ok, _ = ok_cells(frame)
+    columns = [*KEYS, "mean", "std", "n", "seeds", "min", "max", "given", "demonstrator_mean",
+               "demonstrator_std", "demonstrator_n", "paper_mean", "paper_std", "diff"]
+    if ok.empty:
+        return pd.DataFrame(columns=columns)
+    rows = []
+    for key, g in ok.groupby(KEYS, dropna=False, sort=True):
+        scores = g["score"].to_numpy(dtype=float)
+        demo = (g.dropna(subset=["demonstrator_normalized"])
+                .drop_duplicates(subset=["dataset_id"])["demonstrator_normalized"]
+                .to_numpy(dtype=float))
+        row = dict(zip(KEYS, key, strict=True))
+        ref = paper.paper_value(row["suite"], row["label"], row["task"])
+        rows.append({
+            **row,
+            "mean": float(np.mean(scores)), "std": float(np.std(scores, ddof=0)),
+            "n": len(scores), "seeds": ",".join(str(s) for s in sorted(g["seed"])),
+            "min": float(np.min(scores)), "max": float(np.max(scores)),
+            "given": "; ".join(sorted(set(g["given"]))),
+            "demonstrator_mean": float(np.mean(demo)) if len(demo) else float("nan"),
+            "demonstrator_std": float(np.std(demo, ddof=0)) if len(demo) else float("nan"),
+            "demonstrator_n": len(demo),
+            "paper_mean": ref[0] if ref else float("nan"),
+            "paper_std": ref[1] if ref else float("nan"),
+            "diff": float(np.mean(scores)) - ref[0] if ref else float("nan"),
+        })
+    return pd.DataFrame(rows, columns=columns)
+
+
+def iqm_interval(matrix: np.ndarray, reps: int = 2000, seed: int = 0,
+                 confidence: float = 0.95) -> tuple[float, float, float]:
+    """IQM of a (runs, problems) score matrix and its stratified-bootstrap CI (rliable).
+
+    With a single run every bootstrap sample equals the data, so the CI collapses onto the
+    point estimate (reported, and flagged by callers as degenerate).
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    matrix = np.asarray(matrix, dtype=float)
+    if matrix.ndim != 2 or matrix.size == 0:
+        raise ValueError(f"IQM needs a non-empty (runs, problems) matrix, got shape {matrix.shape}")
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        points, intervals = rly.get_interval_estimates(
+            {"x": matrix}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps,
+            confidence_interval_size=confidence)
+    finally:
+        np.random.set_state(state)
+    low, high = (float(v) for v in np.asarray(intervals["x"]).reshape(2, -1)[:, 0])
+    return float(np.asarray(points["x"]).ravel()[0]), low, high
+
+
+def score_matrix(cells: pd.DataFrame) -> tuple[np.ndarray, bool]:
+    """(runs, problems) matrix of ``cells`` (columns = :data:`PROBLEM` groups, runs by seed).
+
+    Problems with more runs than others are cut to the smallest run count (lowest seeds kept)
+    because rliable needs a rectangular matrix; the flag says whether that happened.
+    """
+    columns = [g.sort_values("seed")["score"].to_numpy(dtype=float)
+               for _, g in cells.groupby(PROBLEM, dropna=False, sort=True)]
+    runs = min(len(c) for c in columns)
+    truncated = any(len(c) != runs for c in columns)
+    return np.stack([c[:runs] for c in columns], axis=1), truncated
+
+
+def iqm_table(frame: pd.DataFrame, reps: int = 2000, seed: int = 0,
+              confidence: float = 0.95) -> pd.DataFrame:
+    """IQM and CI per (suite, label, kind, task) and per (suite, label, kind) over all tasks.
+
+    Columns: suite, label, kind, task (``"all tasks"`` for the pooled row), runs, problems,
+    iqm, ci_low, ci_high, truncated, note. ``note`` says when there are too few runs for the
+    interval to mean much (1 run: degenerate; 2 runs: IQM is the plain mean).
+    """
+    ok, _ = ok_cells(frame)
+    rows = []
+    for key, g in ok.groupby(["suite", "label", "kind"], sort=True):
+        groups = [(task, tg) for task, tg in g.groupby("task", sort=True)]
+        if g["task"].nunique() > 1:
+            groups.append((ALL_TASKS, g))
+        for task, cells in groups:
+            matrix, truncated = score_matrix(cells)
+            iqm, low, high = iqm_interval(matrix, reps=reps, seed=seed, confidence=confidence)
+            runs = matrix.shape[0]
+            note = ("1 run: degenerate CI" if runs == 1
+                    else "2 runs: IQM equals the mean, CI is rough" if runs == 2 else "")
+            if truncated:
+                note = "; ".join(filter(None, [note, f"problems cut to {runs} runs"]))
+            rows.append({"suite": key[0], "label": key[1], "kind": key[2], "task": task,
+                         "runs": runs, "problems": matrix.shape[1], "iqm": iqm,
+                         "ci_low": low, "ci_high": high, "truncated": truncated, "note": note})
+    return pd.DataFrame(rows, columns=["suite", "label", "kind", "task", "runs", "problems",
+                                       "iqm", "ci_low", "ci_high", "truncated", "note"])
+
+
+def compute_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Compute per (suite, label, kind) over its finished cells: totals and per-cell means.
+
+    Columns: suite, label, kind, cells, env_steps_total, env_steps_mean, eval_env_steps_total,
+    grad_steps_total, grad_steps_mean, wall_s_total, wall_s_mean, fit_wall_s_total.
+    """
+    ok, _ = ok_cells(frame)
+    rows = []
+    for key, g in ok.groupby(["suite", "label", "kind"], sort=True):
+        rows.append({
+            "suite": key[0], "label": key[1], "kind": key[2], "cells": len(g),
+            "env_steps_total": g["env_steps"].sum(min_count=1),
+            "env_steps_mean": g["env_steps"].mean(),
+            "eval_env_steps_total": g["eval_env_steps"].sum(min_count=1),
+            "grad_steps_total": g["grad_steps"].sum(min_count=1),
+            "grad_steps_mean": g["grad_steps"].mean(),
+            "wall_s_total": g["wall_s"].sum(min_count=1),
+            "wall_s_mean": g["wall_s"].mean(),
+            "fit_wall_s_total": g["fit_wall_s"].sum(min_count=1),
+        })
+    return pd.DataFrame(rows, columns=[
+        "suite", "label", "kind", "cells", "env_steps_total", "env_steps_mean",
+        "eval_env_steps_total", "grad_steps_total", "grad_steps_mean", "wall_s_total",
+        "wall_s_mean", "fit_wall_s_total"])
+
+
+def failed_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """The failed cells: cell_id, suite, label, task, noise, eps, n_pairs, seed, error."""
+    failed = frame[frame["status"] == "failed"]
+    errors = [": ".join(filter(None, [t, m])) or "unknown error"
+              for t, m in zip(failed["error_type"], failed["error_message"], strict=True)]
+    out = failed[["cell_id", "suite", "label", "task", "noise", "eps", "n_pairs", "seed"]].copy()
+    out["error"] = errors
+    return out.sort_values(["suite", "label", "task", "cell_id"]).reset_index(drop=True)
+
+
+def table2_average(agg: pd.DataFrame, label: str, suite: str = "table2"
+                   ) -> tuple[float, float, int]:
+    """Our "Average" for a Table 2 row: mean of the task means ± their std (ddof=1).
+
+    This is how the paper's Average column is computed (its numbers reproduce with ddof=1
+    over the four task means). Returns (mean, std, number of tasks); std is NaN for 1 task.
+    """
+    rows = agg[(agg["suite"] == suite) & (agg["label"] == label)]
+    means = rows.groupby("task")["mean"].mean().to_numpy(dtype=float)
+    if len(means) == 0:
+        return float("nan"), float("nan"), 0
+    std = float(np.std(means, ddof=1)) if len(means) > 1 else float("nan")
+    return float(np.mean(means)), std, len(means)
+
+
+def is_missing(value: object) -> bool:
+    """True for None and NaN (pandas' missing values in a frame cell)."""
+    return value is None or (isinstance(value, float) and math.isnan(value))

@@ -1,0 +1,57 @@
+"""``bench report``: write the report of a results folder and print its path.
+
+Errors are raised as ``ValueError`` subclasses (:class:`~reports.report.ReportError`,
+:class:`bench.records.RecordError`) with one-line messages; ``bench.cli`` prints them.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from reports.report import ReportError, write_report
+
+DEFAULT_RESULTS = Path("results")
+
+
+def _suite_folders(root: Path) -> list[Path]:
+    return sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")
+                  and ((p / "records").is_dir() or any(p.glob("*.json"))))
+
+
+def resolve_results(results: str | Path | None, root: Path = DEFAULT_RESULTS) -> Path:
+    """The results folder to report on.
+
+    ``None`` means ``root`` (``results/``) when it holds exactly one suite folder (a folder
+    with a ``records/`` subfolder or record files); otherwise a one-line :class:`ReportError`.
+    """
+    if results is not None:
+        return Path(results)
+    if not root.is_dir():
+        raise ReportError(f"no {root}/ folder here; run a suite first "
+                          "(`bench run --suite quickstart`) or pass a results folder")
+    if (root / "records").is_dir():
+        return root
+    suites = _suite_folders(root)
+    if len(suites) == 1:
+        return suites[0]
+    if not suites:
+        raise ReportError(f"{root}/ holds no suite results; run a suite first "
+                          "(`bench run --suite quickstart`) or pass a results folder")
+    names = ", ".join(p.name for p in suites)
+    raise ReportError(f"{root}/ holds several suites ({names}); pass one, e.g. "
+                      f"`bench report {suites[0]}`")
+
+
+def main(args: argparse.Namespace) -> Path:
+    """Run ``bench report`` for parsed ``args`` (.results, .format, .out, .no_figures).
+
+    Prints and returns the path of the written report.
+    """
+    results = resolve_results(getattr(args, "results", None))
+    out = getattr(args, "out", None)
+    path = write_report(results, formats=(getattr(args, "format", None) or "md",),
+                        figures=not getattr(args, "no_figures", False),
+                        out_dir=Path(out) if out else None)
+    print(path)
+    return path

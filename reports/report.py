@@ -1,0 +1,198 @@
+"""Assemble and write the report of a results folder (Markdown, LaTeX, CSV and figures)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from bench.records import read_records
+from reports import aggregate as agg_mod
+from reports import tables
+from reports.atomic import write_text
+from reports.figures import FigureFile, draw_figures
+from reports.latex import PREAMBLE, escape, table_to_latex
+from reports.markdown import table_to_markdown
+
+#: Output format -> main report file name.
+FILES = {"md": "report.md", "latex": "report.tex", "csv": "report.csv"}
+_ALIASES = {"markdown": "md", "tex": "latex"}
+
+CONVENTIONS = [
+    "score = mean normalised return of a cell's evaluation episodes "
+    "(1 = expert, 0 = uniform-random policy).",
+    "mean ± std over seeds; std is the population std (ddof=0) of the per-seed cell scores.",
+    "IQM [95% CI]: interquartile mean with a stratified-bootstrap interval (rliable).",
+]
+
+
+class ReportError(ValueError):
+    """A report that cannot be made; the one-line message names the fix."""
+
+
+@dataclass
+class Report:
+    """Everything a report shows, as frames (see :mod:`reports.aggregate`)."""
+
+    results_dir: Path
+    cells: pd.DataFrame
+    agg: pd.DataFrame
+    iqm: pd.DataFrame
+    compute: pd.DataFrame
+    failed: pd.DataFrame
+    suites: list[str]
+    notes: list[str] = field(default_factory=list)
+
+
+def build_report(results_dir: Path, reps: int = 2000, seed: int = 0) -> Report:
+    """Read ``results_dir``'s records and aggregate them (no files written).
+
+    Raises :class:`bench.records.RecordError` for a missing folder or a damaged record and
+    :class:`ReportError` when there is nothing finished to report.
+    """
+    results_dir = Path(results_dir)
+    records = read_records(results_dir)
+    if not records:
+        raise ReportError(f"no result records in {results_dir}; run a suite first "
+                          "(`bench run --suite quickstart`) or pass the suite's results folder")
+    cells = agg_mod.records_frame(records)
+    ok, notes = agg_mod.ok_cells(cells)
+    if ok.empty:
+        failed = cells[cells["status"] == "failed"]
+        first = failed.iloc[0] if len(failed) else cells.iloc[0]
+        cause = ": ".join(filter(None, [first["error_type"], first["error_message"]]))[:100]
+        raise ReportError(f"no finished cells in {results_dir} ({len(failed)} failed, first: "
+                          f"{cause or 'no score'}); fix the cause and rerun the suite "
+                          f"(`bench run --suite {first['suite']}`)")
+    agg = agg_mod.aggregate(cells)
+    suites = sorted(set(cells["suite"]))
+    return Report(results_dir=results_dir, cells=cells, agg=agg,
+                  iqm=agg_mod.iqm_table(cells, reps=reps, seed=seed),
+                  compute=agg_mod.compute_table(cells), failed=agg_mod.failed_table(cells),
+                  suites=suites, notes=notes)
+
+
+def suite_tables(report: Report, suite: str) -> list[tables.Table]:
+    """The tables of one suite, in report order (main, references, info, IQM, compute, failed)."""
+    out = [tables.main_table(report.agg, suite),
+           tables.references_table(report.agg, suite),
+           tables.information_table(report.agg, suite),
+           tables.iqm_grid(report.iqm, suite),
+           tables.compute_grid(report.compute, suite),
+           tables.failed_grid(report.failed, suite)]
+    return [t for t in out if t is not None]
+
+
+def _summary(report: Report) -> list[str]:
+    cells = report.cells
+    n_ok = int((cells["status"] == "ok").sum())
+    commits = sorted({c for c in cells["git_commit"] if c})
+    created = sorted(c for c in cells["created"] if c)
+    lines = [f"results folder: {report.results_dir}",
+             f"suites: {', '.join(report.suites)}; profiles: "
+             f"{', '.join(sorted(set(cells['profile'])))}",
+             f"cells: {n_ok} finished, {len(cells) - n_ok} failed"]
+    if commits:
+        lines.append(f"git commit(s): {', '.join(commits[:4])}"
+                     + (f" (+{len(commits) - 4} more)" if len(commits) > 4 else ""))
+    if created:
+        lines.append(f"created: {created[0]} .. {created[-1]}")
+    return lines + report.notes
+
+
+def _rel(path: Path, start: Path) -> str:
+    return Path(os.path.relpath(path, start)).as_posix()
+
+
+def render_markdown(report: Report, figures: dict[str, list[FigureFile]], out_dir: Path) -> str:
+    """The Markdown report; figures are embedded (PNG) and linked (PDF) relative to out_dir."""
+    title = ", ".join(report.suites)
+    parts = [f"# Results: {title}", "", *[f"- {s}" for s in _summary(report)], "",
+             "Conventions:", "", *[f"- {c}" for c in CONVENTIONS], ""]
+    for suite in report.suites:
+        parts += [f"## Suite `{suite}`", ""]
+        tabs = suite_tables(report, suite)
+        for table in tabs[:4]:
+            parts.append(table_to_markdown(table))
+        for fig in figures.get(suite, []):
+            parts += [f"### {fig.title}", "",
+                      f"![{fig.title}]({_rel(fig.png, out_dir)})", "",
+                      f"[PDF]({_rel(fig.pdf, out_dir)})", ""]
+        for table in tabs[4:]:
+            parts.append(table_to_markdown(table))
+        if tables.failed_grid(report.failed, suite) is None:
+            parts += ["No failed cells.", ""]
+    return "\n".join(parts).rstrip("\n") + "\n"
+
+
+def render_latex(report: Report, figures: dict[str, list[FigureFile]], out_dir: Path) -> str:
+    """A standalone LaTeX document (booktabs, graphicx); figures included as PDF."""
+    parts = [PREAMBLE, f"\\section*{{Results: {escape(', '.join(report.suites))}}}",
+             "\\begin{itemize}", *[f"\\item {escape(s)}" for s in _summary(report)],
+             *[f"\\item {escape(c)}" for c in CONVENTIONS], "\\end{itemize}"]
+    for suite in report.suites:
+        parts.append(f"\\section*{{Suite {escape(suite)}}}")
+        for table in suite_tables(report, suite):
+            parts.append(table_to_latex(table))
+        for fig in figures.get(suite, []):
+            parts += ["\\begin{figure}[htbp]", "\\centering",
+                      f"\\includegraphics[width=\\linewidth]{{{_rel(fig.pdf, out_dir)}}}",
+                      f"\\caption{{{escape(fig.title)}}}", "\\end{figure}"]
+        parts.append("\\clearpage")
+    parts.append("\\end{document}")
+    return "\n".join(parts) + "\n"
+
+
+def _formats(formats: Sequence[str] | str) -> list[str]:
+    items = [formats] if isinstance(formats, str) else list(formats)
+    out = []
+    for f in items:
+        name = _ALIASES.get(f, f)
+        if name not in FILES:
+            raise ReportError(f"unknown report format {f!r}; use one of md, latex, csv")
+        if name not in out:
+            out.append(name)
+    if not out:
+        raise ReportError("no report format given; use one of md, latex, csv")
+    return out
+
+
+def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: bool = True,
+                 out_dir: Path | None = None, reps: int = 2000, seed: int = 0) -> Path:
+    """Write the report of ``results_dir`` and return the path of the main report file.
+
+    Args:
+        results_dir: a suite's results folder (records in it or in its ``records/``).
+        formats: any of "md" (``report.md``), "latex" (``report.tex``, a standalone
+            document) and "csv" (``report.csv``: the long-form aggregate, one row per
+            setting; plus ``iqm.csv``). The first one is the main file returned.
+        figures: draw the figures (``figures/<suite>_<kind>.png`` and ``.pdf``).
+        out_dir: where to write (default ``results_dir/report``).
+        reps, seed: bootstrap replications and seed of the IQM confidence intervals.
+
+    Every file is written through a temporary file and a rename.
+    """
+    names = _formats(formats)
+    results_dir = Path(results_dir)
+    report = build_report(results_dir, reps=reps, seed=seed)
+    out_dir = Path(out_dir) if out_dir is not None else results_dir / "report"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figs: dict[str, list[FigureFile]] = {}
+    if figures:
+        for suite in report.suites:
+            figs[suite] = draw_figures(report.agg, suite, out_dir / "figures")
+    written = []
+    for name in names:
+        path = out_dir / FILES[name]
+        if name == "md":
+            write_text(path, render_markdown(report, figs, out_dir))
+        elif name == "latex":
+            write_text(path, render_latex(report, figs, out_dir))
+        else:
+            write_text(path, report.agg.to_csv(index=False))
+            write_text(out_dir / "iqm.csv", report.iqm.to_csv(index=False))
+        written.append(path)
+    return written[0]

@@ -1,0 +1,351 @@
+"""Report tables as string-valued frames, in the paper's layouts.
+
+* ``table1``: rows = tasks, columns = methods; each method has "ours", "paper" and "diff"
+  (ours - paper, means) sub-columns.
+* ``table2``: rows = method variants (paper order), columns = tasks + Average, each with
+  "ours", "paper" and "diff" sub-columns.
+* any other suite: rows = (task, noise, eps, pairs), columns = labels.
+
+Methods with ``kind != "imitation"`` (references using extra information, oracles reading the
+noise flags) never share a table with the methods under test: they get their own block.
+Cells read "mean ± std" (std over seeds, ddof=0); a cell with fewer seeds than most others in
+its table is marked "(n=K)".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import pandas as pd
+
+from reports import paper
+from reports.aggregate import ALL_TASKS, table2_average
+
+MISSING = "—"
+SETTING_NAMES = {"task": "task", "noise": "noise", "eps": "eps", "n_pairs": "pairs"}
+
+
+@dataclass
+class Table:
+    """A rendered-to-strings table: ``frame`` holds display strings (index = row keys)."""
+
+    title: str
+    frame: pd.DataFrame
+    notes: list[str] = field(default_factory=list)
+
+
+def fmt_num(value: float, digits: int = 3) -> str:
+    """``0.5`` -> ``"0.500"``; NaN -> the missing mark."""
+    return MISSING if _nan(value) else f"{value:.{digits}f}"
+
+
+def fmt_mean_std(mean: float, std: float, digits: int = 3) -> str:
+    """``(0.5, 0.1)`` -> ``"0.500 ± 0.100"`` (just the mean when std is NaN)."""
+    if _nan(mean):
+        return MISSING
+    return fmt_num(mean, digits) if _nan(std) else f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def fmt_diff(value: float, digits: int = 3) -> str:
+    """Signed difference: ``0.012`` -> ``"+0.012"``."""
+    return MISSING if _nan(value) else f"{value:+.{digits}f}"
+
+
+def fmt_setting(column: str, value: object) -> str:
+    """Display value of a setting coordinate (eps NaN = the pooled Table 1 data)."""
+    if column == "eps":
+        return "pooled" if _nan(value) else f"{float(value):g}"  # type: ignore[arg-type]
+    if column == "n_pairs":
+        return f"{int(value):,}"  # type: ignore[call-overload]
+    return str(value)
+
+
+def _nan(value: object) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def varying_settings(agg: pd.DataFrame) -> list[str]:
+    """The setting columns (noise, eps, n_pairs) that take more than one value in ``agg``."""
+    return [c for c in ("noise", "eps", "n_pairs") if agg[c].nunique(dropna=False) > 1]
+
+
+def _modal_n(agg: pd.DataFrame) -> int:
+    return int(agg["n"].mode().max()) if len(agg) else 0
+
+
+def _cell(row: pd.Series, modal_n: int) -> str:
+    text = fmt_mean_std(row["mean"], row["std"])
+    return text if int(row["n"]) == modal_n else f"{text} (n={int(row['n'])})"
+
+
+def _seed_note(agg: pd.DataFrame) -> str:
+    modal = _modal_n(agg)
+    note = f"mean ± std over seeds (population std, ddof=0); {modal} seed(s) per cell"
+    return note + (" unless marked (n=K)." if (agg["n"] != modal).any() else ".")
+
+
+def _row_key(row: pd.Series, keys: list[str]) -> tuple[str, ...]:
+    return tuple(fmt_setting(k, row[k]) for k in keys)
+
+
+def _frame(rows: dict[tuple[str, ...], dict[object, str]], row_names: list[str],
+           columns: list[object]) -> pd.DataFrame:
+    """A string frame from {row key: {column: text}}, missing cells filled with the mark."""
+    names = [SETTING_NAMES.get(n, n) for n in row_names]
+    if len(row_names) == 1:
+        index: pd.Index = pd.Index([k[0] for k in rows], name=names[0])
+    else:
+        index = pd.MultiIndex.from_tuples(list(rows), names=names)
+    multi = bool(columns) and isinstance(columns[0], tuple)
+    cols = pd.MultiIndex.from_tuples(columns) if multi else pd.Index(columns)
+    data = [[r.get(c, MISSING) for c in columns] for r in rows.values()]
+    return pd.DataFrame(data, index=index, columns=cols)
+
+
+def _sorted_rows(agg: pd.DataFrame, keys: list[str], suite: str) -> list[tuple[str, ...]]:
+    """Distinct row keys of ``agg`` in display order (tasks in paper order, then settings)."""
+    tasks = paper.task_order(set(agg["task"]), suite) if "task" in keys else []
+    rank = {t: i for i, t in enumerate(tasks)}
+    uniq = agg.drop_duplicates(subset=keys)
+    uniq = uniq.assign(_t=uniq["task"].map(rank) if "task" in keys else 0)
+    uniq = uniq.sort_values(["_t", *[k for k in keys if k != "task"]], na_position="first")
+    return [_row_key(r, keys) for _, r in uniq.iterrows()]
+
+
+def table1(agg: pd.DataFrame, suite: str = "table1") -> Table:
+    """Paper Table 1 layout (imitation methods only): tasks x methods, paper values adjacent."""
+    imit = agg[agg["kind"] == "imitation"]
+    keys = ["task", *varying_settings(imit)]
+    methods = paper.label_order(set(paper.TABLE1_METHODS) | set(imit["label"]), "table1")
+    rows: dict[tuple[str, ...], dict[object, str]] = {}
+    # Paper tasks get a row even without our data, so gaps are visible.
+    have = set(imit["task"])
+    for task in paper.task_order(set(paper.TABLE1_TASKS) | have, "table1"):
+        if task not in have:
+            rows[(task, *[MISSING] * (len(keys) - 1))] = {}
+        else:
+            for key in _sorted_rows(imit[imit["task"] == task], keys, "table1"):
+                rows[key] = {}
+    modal = _modal_n(imit)
+    for _, r in imit.iterrows():
+        rows[_row_key(r, keys)][(r["label"], "ours")] = _cell(r, modal)
+        rows[_row_key(r, keys)][(r["label"], "diff")] = fmt_diff(r["diff"])
+    columns: list[object] = []
+    for m in methods:
+        in_paper = m in paper.TABLE1_METHODS
+        columns += [(m, "ours"), (m, "paper"), (m, "diff")] if in_paper else [(m, "ours")]
+    for key, cells in rows.items():
+        for m in paper.TABLE1_METHODS:
+            ref = paper.TABLE1.get((m, key[0]))
+            cells[(m, "paper")] = fmt_mean_std(*ref) if ref else MISSING
+    notes = [_seed_note(imit) if len(imit) else "no imitation results yet.",
+             "paper = Sasaki & Yamashina (2021) Table 1 (-v2 tasks; ours -v4); "
+             "diff = our mean - paper mean."]
+    return Table("Table 1: BCND vs. IL methods that interact with the environment",
+                 _frame(rows, keys, columns), notes)
+
+
+def table2(agg: pd.DataFrame, suite: str = "table2") -> Table:
+    """Paper Table 2 layout: method variants x (tasks + Average), paper values adjacent.
+
+    Our Average is the mean of the label's task means ± their std with ddof=1, as the paper
+    computes it; its diff is only given when the label covers all four paper tasks.
+    """
+    imit = agg[agg["kind"] == "imitation"]
+    extra = varying_settings(imit)
+    keys = ["label", *extra]
+    tasks = paper.task_order(set(paper.TABLE2_TASKS) | set(imit["task"]), "table2")
+    labels = paper.label_order(set(paper.TABLE2_ROWS) | set(imit["label"]), "table2")
+    rows: dict[tuple[str, ...], dict[object, str]] = {}
+    modal = _modal_n(imit)
+    for label in labels:
+        sub = imit[imit["label"] == label]
+        if sub.empty:
+            groups = [(tuple(MISSING for _ in extra), sub)]
+        elif extra:
+            groups = [(_row_key(g.iloc[0], extra), g)
+                      for _, g in sub.groupby(extra, dropna=False, sort=True)]
+        else:
+            groups = [((), sub)]
+        for setting, g in groups:
+            cells: dict[object, str] = {}
+            for task in tasks:
+                ref = paper.TABLE2.get((label, task))
+                cells[(task, "paper")] = fmt_mean_std(*ref) if ref else MISSING
+            for _, r in g.iterrows():
+                cells[(r["task"], "ours")] = _cell(r, modal)
+                cells[(r["task"], "diff")] = fmt_diff(r["diff"])
+            mean, std, n_tasks = table2_average(g.assign(suite=suite), label, suite)
+            ref = paper.TABLE2.get((label, "Average"))
+            cells[("Average", "ours")] = fmt_mean_std(mean, std)
+            cells[("Average", "paper")] = fmt_mean_std(*ref) if ref else MISSING
+            full = set(paper.TABLE2_TASKS) <= set(g["task"])
+            cells[("Average", "diff")] = fmt_diff(mean - ref[0]) if ref and full else MISSING
+            rows[(label, *setting)] = cells
+    columns: list[object] = [(t, c) for t in [*tasks, "Average"] for c in ("ours", "paper", "diff")]
+    notes = [_seed_note(imit) if len(imit) else "no imitation results yet.",
+             "Average = mean of the task means ± their std (ddof=1), as in the paper; its diff "
+             "needs all four paper tasks.",
+             "paper = Sasaki & Yamashina (2021) Table 2 (-v2 tasks; ours -v4); "
+             "diff = our mean - paper mean."]
+    return Table("Table 2: ablation over K and K_old", _frame(rows, keys, columns), notes)
+
+
+def settings_table(agg: pd.DataFrame, suite: str, title: str | None = None) -> Table:
+    """Generic layout: rows = (task, noise, eps, pairs), columns = labels, "mean ± std"."""
+    keys = ["task", "noise", "eps", "n_pairs"]
+    labels = paper.label_order(set(agg["label"]), suite)
+    rows = {k: {} for k in _sorted_rows(agg, keys, suite)}
+    modal = _modal_n(agg)
+    for _, r in agg.iterrows():
+        rows[_row_key(r, keys)][r["label"]] = _cell(r, modal)
+    notes = [_seed_note(agg)] if len(agg) else []
+    return Table(title or f"Normalised score ({suite})",
+                 _frame(rows, keys, list(labels)), notes)
+
+
+def main_table(agg: pd.DataFrame, suite: str) -> Table:
+    """The suite's headline table: Table 1 / Table 2 layouts, else :func:`settings_table`."""
+    sub = agg[agg["suite"] == suite]
+    if suite == "table1":
+        return table1(sub, suite)
+    if suite == "table2":
+        return table2(sub, suite)
+    return settings_table(sub[sub["kind"] == "imitation"], suite)
+
+
+def references_table(agg: pd.DataFrame, suite: str) -> Table | None:
+    """Results of reference / oracle methods (extra information), or None when there are none.
+
+    Same rows as the suite's main table (Table 2: labels x tasks), plus what each was given.
+    """
+    refs = agg[(agg["suite"] == suite) & (agg["kind"] != "imitation")]
+    if refs.empty:
+        return None
+    title = "References (use information the methods under test do not get; not comparable)"
+    if suite == "table2":
+        keys = ["label", *varying_settings(refs)]
+        tasks = paper.task_order(set(refs["task"]), suite)
+        rows: dict[tuple[str, ...], dict[object, str]] = {
+            k: {} for k in _sorted_rows(refs, keys, suite)}
+        modal = _modal_n(refs)
+        for _, r in refs.iterrows():
+            rows[_row_key(r, keys)][r["task"]] = _cell(r, modal)
+        table = Table(title, _frame(rows, keys, list(tasks)))
+    elif suite == "table1":
+        keys = ["task", *varying_settings(refs)]
+        rows = {k: {} for k in _sorted_rows(refs, keys, suite)}
+        modal = _modal_n(refs)
+        for _, r in refs.iterrows():
+            rows[_row_key(r, keys)][r["label"]] = _cell(r, modal)
+        table = Table(title, _frame(rows, keys, paper.label_order(set(refs["label"]), suite)))
+    else:
+        table = settings_table(refs, suite, title)
+    table.notes = [_seed_note(refs), "given: " + "; ".join(
+        f"{label} ({kind}) <- {given or 'nothing listed'}"
+        for (label, kind), given in _given(refs).items())]
+    return table
+
+
+def _given(agg: pd.DataFrame) -> dict[tuple[str, str], str]:
+    out: dict[tuple[str, str], set[str]] = {}
+    for _, r in agg.iterrows():
+        out.setdefault((r["label"], r["kind"]), set()).update(
+            s for s in str(r["given"]).split("; ") if s)
+    return {k: "; ".join(sorted(v)) for k, v in out.items()}
+
+
+def information_table(agg: pd.DataFrame, suite: str) -> Table:
+    """Per label: its kind and the information the harness gave it (``record.given``)."""
+    sub = agg[agg["suite"] == suite]
+    given = _given(sub)
+    kinds = {"imitation": 0, "reference": 1, "oracle": 2}
+    order = sorted(given, key=lambda k: (kinds.get(k[1], 3),
+                                         paper.label_order(set(sub["label"]), suite).index(k[0])))
+    rows = {(label,): {"kind": kind, "given": given[(label, kind)] or MISSING}
+            for label, kind in order}
+    return Table("Information each method was given", _frame(rows, ["label"], ["kind", "given"]))
+
+
+def iqm_grid(iqm: pd.DataFrame, suite: str) -> Table:
+    """IQM [95% CI] per label (rows) and task (columns, plus "all tasks")."""
+    sub = iqm[iqm["suite"] == suite]
+    tasks = paper.task_order(set(sub["task"]) - {ALL_TASKS}, suite)
+    columns: list[object] = [*tasks, *([ALL_TASKS] if (sub["task"] == ALL_TASKS).any() else [])]
+    labels = paper.label_order(set(sub["label"]), suite)
+    rows: dict[tuple[str, ...], dict[object, str]] = {(label,): {} for label in labels}
+    flagged = []
+    for _, r in sub.iterrows():
+        text = f"{r['iqm']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
+        if r["note"]:
+            text += " †"
+            flagged.append(f"{r['label']} / {r['task']}: {r['note']}")
+        rows[(r["label"],)][r["task"]] = text
+    notes = ["IQM = interquartile mean of the cell scores; [95% stratified-bootstrap CI] "
+             "over seeds (rliable). Each task pools its (noise, eps, pairs) settings as "
+             "problems; 'all tasks' pools every problem of the label."]
+    if len(sub):
+        runs, probs = sorted(set(sub["runs"])), sorted(set(sub["problems"]))
+        notes.append(f"runs (seeds) per problem: {', '.join(map(str, runs))}; "
+                     f"problems per estimate: {', '.join(map(str, probs))}.")
+    notes += [f"† {text}" for text in flagged]
+    return Table("IQM [95% CI] per method and task", _frame(rows, ["label"], columns), notes)
+
+
+def _int(value: float) -> str:
+    return MISSING if _nan(value) else f"{int(round(value)):,}"
+
+
+def fmt_duration(seconds: float) -> str:
+    """``42`` -> ``"42.0 s"``, ``600`` -> ``"10.0 min"``, ``9000`` -> ``"2.50 h"``."""
+    if _nan(seconds):
+        return MISSING
+    if seconds < 120:
+        return f"{seconds:.1f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.2f} h"
+
+
+def compute_grid(compute: pd.DataFrame, suite: str) -> Table:
+    """Compute per label: cells, env / eval / gradient steps and wall time (totals, per cell)."""
+    sub = compute[compute["suite"] == suite]
+    spec: list[tuple[str, str, Callable[[float], str]]] = [
+        ("cells", "cells", _int),
+        ("env steps", "env_steps_total", _int),
+        ("env steps / cell", "env_steps_mean", _int),
+        ("eval env steps", "eval_env_steps_total", _int),
+        ("grad steps", "grad_steps_total", _int),
+        ("grad steps / cell", "grad_steps_mean", _int),
+        ("wall", "wall_s_total", fmt_duration),
+        ("wall / cell", "wall_s_mean", fmt_duration),
+        ("fit wall", "fit_wall_s_total", fmt_duration),
+    ]
+    labels = paper.label_order(set(sub["label"]), suite)
+    by_label = {(r["label"], r["kind"]): r for _, r in sub.iterrows()}
+    rows: dict[tuple[str, ...], dict[object, str]] = {}
+    for (label, kind), r in sorted(by_label.items(), key=lambda kv: labels.index(kv[0][0])):
+        rows[(label, kind)] = {name: fn(r[col]) for name, col, fn in spec}
+    notes = ["finished cells only; env steps = environment interactions during training "
+             "(0 for offline methods), eval env steps = evaluation rollouts."]
+    return Table("Compute", _frame(rows, ["label", "kind"], [s[0] for s in spec]), notes)
+
+
+def failed_grid(failed: pd.DataFrame, suite: str, width: int = 120) -> Table | None:
+    """Failed cells of ``suite`` (cell id, label, task, setting, error), or None if none."""
+    sub = failed[failed["suite"] == suite]
+    if sub.empty:
+        return None
+    rows: dict[tuple[str, ...], dict[object, str]] = {}
+    for _, r in sub.iterrows():
+        error = r["error"] if len(r["error"]) <= width else r["error"][: width - 1] + "…"
+        rows[(r["cell_id"],)] = {
+            "label": r["label"], "task": r["task"],
+            "setting": f"{r['noise']}, eps={fmt_setting('eps', r['eps'])}, "
+                       f"pairs={fmt_setting('n_pairs', r['n_pairs'])}, seed={r['seed']}",
+            "error": error}
+    return Table(f"Failed cells ({len(sub)})",
+                 _frame(rows, ["cell"], ["label", "task", "setting", "error"]),
+                 ["rerun the suite after fixing the cause; finished cells are kept."])

@@ -1,0 +1,257 @@
+"""Data layer: noise statistics, determinism, storage, converters, corruption, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from bench import datasets as D
+from bench.convert import to_mdp_dataset, to_numpy, to_trajectories, to_transitions
+from bench.noise import NOISE, make_noise
+from bench.tasks import TASKS, get_task
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def binomial_ok(k: int, n: int, p: float, z: float = 4.5) -> bool:
+    return abs(k - n * p) <= z * np.sqrt(n * p * (1 - p)) + 1
+
+
+def test_flag_fraction_matches_eps(cartpole_ds):
+    assert cartpole_ds.n_pairs == 3000
+    assert binomial_ok(int(cartpole_ds.nonoptimal.sum()), 3000, 0.3)
+    assert np.all(cartpole_ds.eps == 0.3)
+
+
+def test_exact_pair_count_and_boundaries(hopper_ds):
+    ds = hopper_ds
+    assert ds.n_pairs == 1500
+    bounds = ds.episode_bounds
+    assert bounds[0][0] == 0 and bounds[-1][1] == 1500
+    ends = np.array([e - 1 for _, e in bounds])
+    # every episode ends in termination or truncation, and nowhere else
+    assert np.all(ds.terminations[ends] | ds.truncations[ends])
+    inner = np.setdiff1d(np.arange(1500), ends)
+    assert not (ds.terminations[inner] | ds.truncations[inner]).any()
+    # next observation of step t is the observation of step t+1 inside an episode
+    s, e = bounds[0]
+    np.testing.assert_array_equal(ds.next_observations[s:e - 1], ds.observations[s + 1:e])
+
+
+@pytest.mark.parametrize("eps", [0.0, 0.5, 1.0])
+def test_noise_model_rates(eps):
+    space = gym.spaces.Box(-1, 1, (3,), np.float32)
+    model = make_noise("uniform", eps, space)
+    rng = np.random.default_rng(1)
+    flags = [model.step(np.zeros(3), np.full(3, 0.5, np.float32), rng)[1] for _ in range(4000)]
+    assert binomial_ok(int(np.sum(flags)), 4000, eps)
+
+
+def test_gaussian_noise_centred_on_expert_action():
+    space = gym.spaces.Box(-5, 5, (2,), np.float32)
+    model = make_noise("gaussian", 1.0, space)
+    rng = np.random.default_rng(0)
+    a_star = np.array([0.7, -1.2], np.float32)
+    acts = np.stack([model.step(np.zeros(2), a_star, rng)[0] for _ in range(5000)])
+    np.testing.assert_allclose(acts.mean(0), a_star, atol=0.06)
+    np.testing.assert_allclose(acts.std(0), [1.0, 1.0], atol=0.05)
+    clipped = make_noise("gaussian", 1.0, gym.spaces.Box(-1, 1, (2,), np.float32))
+    acts = np.stack([clipped.step(np.zeros(2), a_star.clip(-1, 1), rng)[0] for _ in range(500)])
+    assert acts.min() >= -1 and acts.max() <= 1
+
+
+def test_zero_and_discrete_uniform_noise():
+    rng = np.random.default_rng(0)
+    zero = make_noise("zero", 1.0, gym.spaces.Box(-1, 1, (3,), np.float32))
+    np.testing.assert_array_equal(zero.step(np.zeros(3), np.ones(3, np.float32), rng)[0], 0)
+    disc = make_noise("uniform", 1.0, gym.spaces.Discrete(4))
+    counts = np.bincount([int(disc.step(np.zeros(2), np.array(0), rng)[0]) for _ in range(4000)],
+                         minlength=4)
+    assert all(binomial_ok(c, 4000, 0.25) for c in counts)
+
+
+def test_state_dependent_noise_only_in_region():
+    model = make_noise("region-uniform", 1.0, gym.spaces.Discrete(2), dim=0, threshold=0.0)
+    rng = np.random.default_rng(0)
+    assert all(model.step(np.array([0.5, 0.0]), np.array(0), rng)[1] for _ in range(50))
+    assert not any(model.step(np.array([-0.5, 0.0]), np.array(0), rng)[1] for _ in range(50))
+    assert "region-uniform" in NOISE
+
+
+def test_build_is_deterministic_and_cached(cartpole_ds):
+    spec = D.DatasetSpec("CartPole-v1", "uniform", 0.3, 3000, seed=0)
+    again = D.build(spec)  # cache hit
+    assert again.checksum == cartpole_ds.checksum
+    rebuilt = D.build(spec, force=True, n_envs=3)  # different vector width, same data
+    assert rebuilt.checksum == cartpole_ds.checksum
+    np.testing.assert_array_equal(rebuilt.actions, cartpole_ds.actions)
+    other = D.build(D.DatasetSpec("CartPole-v1", "uniform", 0.3, 3000, seed=1))
+    assert other.checksum != cartpole_ds.checksum
+    assert other.dataset_id != cartpole_ds.dataset_id
+
+
+def test_dataset_id_is_minari_valid_and_stable():
+    from minari.dataset.minari_dataset import parse_dataset_id
+
+    spec = D.DatasetSpec("Hopper-v4", "uniform", 0.3, 50_000, seed=0)
+    ds_id = spec.dataset_id("ab" * 32)
+    assert ds_id == spec.dataset_id("ab" * 32)
+    assert "." not in ds_id
+    assert parse_dataset_id(ds_id)[0] == "noisyil"
+
+
+def test_converters_round_trip(hopper_ds):
+    view = to_numpy(hopper_ds)
+    np.testing.assert_array_equal(view.actions, hopper_ds.actions)
+    trajs = to_trajectories(hopper_ds)
+    assert sum(len(t) for t in trajs) == hopper_ds.n_pairs
+    np.testing.assert_allclose(np.concatenate([t.obs[:-1] for t in trajs]),
+                               hopper_ds.observations.astype(np.float32))
+    np.testing.assert_array_equal(np.concatenate([t.acts for t in trajs]), hopper_ds.actions)
+    trans = to_transitions(hopper_ds)
+    assert len(trans) == hopper_ds.n_pairs
+    mdp = to_mdp_dataset(hopper_ds)
+    assert mdp.transition_count + len(mdp.episodes) >= hopper_ds.n_pairs - len(mdp.episodes)
+    assert sum(ep.size() for ep in mdp.episodes) == hopper_ds.n_pairs
+
+
+def test_d3rlpy_keeps_box_with_integer_valued_actions():
+    from d3rlpy.constants import ActionSpace
+
+    ds = D.build(D.DatasetSpec("Hopper-v4", "zero", 1.0, 200, seed=0))
+    assert np.all(ds.actions == 0)  # every action is the integer-valued 0.0
+    assert to_mdp_dataset(ds).dataset_info.action_space == ActionSpace.CONTINUOUS
+
+
+def test_plain_minari_load_in_fresh_process(cartpole_ds):
+    code = ("import minari, sys; d = minari.load_dataset(sys.argv[1]); "
+            "print(d.total_steps, d.total_episodes)")
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(D.store_path())}
+    out = subprocess.run([sys.executable, "-c", code, cartpole_ds.dataset_id], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    steps, episodes = map(int, out.stdout.split())
+    assert steps == 3000 and episodes == len(cartpole_ds.episode_starts)
+
+
+def _fresh_copy(seed: int) -> D.NoisyDataset:
+    return D.build(D.DatasetSpec("CartPole-v1", "uniform", 0.1, 400, seed=seed))
+
+
+def test_corrupted_data_detected():
+    ds = _fresh_copy(11)
+    h5 = next((D.dataset_dir(ds.dataset_id) / "data").glob("*.hdf5"))
+    import h5py
+
+    with h5py.File(h5, "r+") as f:  # change one stored action: file stays readable
+        key = sorted(k for k in f.keys() if k.startswith("episode"))[0]
+        acts = f[key]["actions"][...]
+        acts[0] = 1 - acts[0]
+        f[key]["actions"][...] = acts
+    with pytest.raises(D.DatasetError, match="checksum"):
+        D.load(ds.dataset_id)
+
+
+def test_truncated_file_detected():
+    ds = _fresh_copy(12)
+    h5 = next((D.dataset_dir(ds.dataset_id) / "data").glob("*.hdf5"))
+    size = h5.stat().st_size
+    with open(h5, "r+b") as fh:
+        fh.truncate(size // 2)
+    with pytest.raises(D.DatasetError, match="truncated or damaged"):
+        D.load(ds.dataset_id)
+
+
+def test_failed_write_leaves_nothing(monkeypatch):
+    import minari
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", boom)
+    spec = D.DatasetSpec("CartPole-v1", "uniform", 0.2, 100, seed=99)
+    with pytest.raises(RuntimeError):
+        D.build(spec)
+    ids = [m["dataset_id"] for m in D.list_datasets()]
+    assert not any("s99-" in i for i in ids)
+    assert not list(D.store_path().glob(".tmp-*"))
+
+
+def test_table1_pooled_levels():
+    spec = D.DatasetSpec("CartPole-v1", "uniform", n_pairs=60, seed=0, eps_levels=D.TABLE1_EPS)
+    ds = D.build(spec)
+    assert ds.n_pairs == 60 * 21
+    levels, counts = np.unique(ds.eps, return_counts=True)
+    np.testing.assert_allclose(levels, D.TABLE1_EPS)
+    assert np.all(counts == 60)
+    assert not ds.nonoptimal[ds.eps == 0].any()
+    assert ds.nonoptimal[ds.eps == 1.0].all()
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True,
+                          text=True, timeout=120, cwd=REPO, env={**os.environ, **(env or {})})
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["data", "build", "Nope-v1"], "unknown task"),
+    (["data", "build", "CartPole-v1", "--noise", "pink"], "unknown noise model"),
+    (["data", "build", "CartPole-v1", "--eps", "1.5"], "eps must lie in [0, 1]"),
+    (["data", "build", "CartPole-v1", "--eps", "nan"], "eps must lie in [0, 1]"),
+    (["data", "build", "CartPole-v1", "--pairs", "0"], "positive integer"),
+    (["data", "build", "Hopper-v4", "--noise", "gaussian", "--eps", "0.1", "--pairs", "-5"],
+     "positive integer"),
+    (["data", "info", "noisyil/nothing-here-v0"], "no dataset"),
+])
+def test_bad_input_one_line_errors(args, needle):
+    out = _cli(*args)
+    assert out.returncode == 2
+    lines = [ln for ln in out.stderr.strip().splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and needle in lines[0], out.stderr
+
+
+def test_missing_expert_error(tmp_path):
+    out = _cli("data", "build", "Hopper-v4", "--pairs", "10",
+               env={"NOISYIL_EXPERTS": str(tmp_path)})
+    assert out.returncode == 2
+    assert "bench experts train Hopper-v4" in out.stderr
+
+
+def test_every_task_has_a_card_with_references():
+    for name in TASKS:
+        card = get_task(name).card()
+        refs = card["references"]
+        assert card["evaluation"]["episodes"] >= 100
+        assert refs["expert"]["mean"] > refs["random"]["mean"]
+
+
+def test_patched_acrobot_matches_upstream_dynamics(monkeypatch):
+    from gymnasium.envs.classic_control.acrobot import AcrobotEnv
+
+    from bench.acrobot import PatchedAcrobotEnv
+
+    monkeypatch.setattr(np, "float_", np.float64, raising=False)  # let upstream run here
+    ours, upstream = PatchedAcrobotEnv(), AcrobotEnv()
+    o1, _ = ours.reset(seed=3)
+    o2, _ = upstream.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = int(rng.integers(3))
+        o1, r1, t1, *_ = ours.step(a)
+        o2, r2, t2, *_ = upstream.step(a)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-12)
+        assert (r1, t1) == (r2, t2)
+
+
+def test_data_list_and_info_cli(cartpole_ds):
+    out = _cli("data", "list")
+    assert cartpole_ds.dataset_id in out.stdout
+    out = _cli("data", "info", cartpole_ds.dataset_id)
+    assert out.returncode == 0 and json.loads(out.stdout)["checksum"] == cartpole_ds.checksum
