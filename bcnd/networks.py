@@ -1,7 +1,7 @@
 """Ensembles of MLPs held as stacked weights, with a hand-written backward pass.
 
-All E members' parameters live in one contiguous (E, P) tensor; each layer's weight is a view
-of shape (E, in, out), so a layer of the whole ensemble is one ``torch.baddbmm``. The backward
+All E members' parameters live in one flat buffer; each layer's weight is a contiguous view of
+shape (E, in, out), so a layer of the whole ensemble is one ``torch.baddbmm``. The backward
 pass is written out by hand (it is short for an MLP) because autograd's per-op bookkeeping costs
 more than the matrix products themselves at batch 128 on one CPU core, and because the flat
 layout lets a fused Adam update all parameters of all members with a handful of tensor ops.
@@ -26,12 +26,18 @@ def param_count(layer_sizes: Sequence[int], extra_dim: int = 0) -> int:
 class StackedMLP:
     """E independent MLPs ``layer_sizes[0] -> ... -> layer_sizes[-1]`` as one tensor program.
 
+    Storage is "block-major": one flat buffer holding, in order, every layer's (E, in, out)
+    weight block and (E, 1, out) bias block, then the optional (E, 1, extra_dim) block. Each
+    block is contiguous, so gradients can be written straight into the gradient buffer, and the
+    optimiser updates the whole buffer at once. :meth:`member_params` converts to and from the
+    member-major (E, P) form used for saving.
+
     Attributes:
-        params: (E, P) tensor holding every member's parameters.
-        weights: per layer, an (E, in, out) view of ``params``.
-        biases: per layer, an (E, 1, out) view of ``params``.
-        extra: an (E, 1, extra_dim) view (the Gaussian heads' log-std), or ``None``.
-        grads: (E, P) gradient buffer with the same layout (training only), or ``None``.
+        flat: the parameter buffer (1-D, length E * P).
+        weights: per layer, the (E, in, out) view of ``flat``.
+        biases: per layer, the (E, 1, out) view.
+        extra: the (E, 1, extra_dim) view (the Gaussian heads' log-std), or ``None``.
+        grad_flat: gradient buffer with the same layout (after :meth:`enable_grads`), or ``None``.
     """
 
     def __init__(
@@ -43,49 +49,86 @@ class StackedMLP:
         device: torch.device | str = "cpu",
         params: torch.Tensor | None = None,
     ) -> None:
-        """Allocate zeroed parameters, or wrap ``params`` of shape (n_models, P) without copying."""
+        """Allocate zeroed parameters, or copy member-major ``params`` of shape (n_models, P)."""
         if activation not in ACTIVATION_FORWARD:
             raise ValueError(f"activation must be tanh or relu, got {activation!r}")
         self.layer_sizes = tuple(int(s) for s in layer_sizes)
         self.activation = activation
         self.extra_dim = int(extra_dim)
         self.n_models = int(n_models)
-        n_params = param_count(self.layer_sizes, self.extra_dim)
-        if params is None:
-            params = torch.zeros(self.n_models, n_params, device=device)
-        elif tuple(params.shape) != (self.n_models, n_params) or not params.is_contiguous():
-            raise ValueError(
-                f"params must be a contiguous ({self.n_models}, {n_params}) tensor, "
-                f"got {tuple(params.shape)}"
-            )
-        self.params = params
-        self.weights, self.biases, self.extra = self._views(params)
-        self.grads: torch.Tensor | None = None
+        self.n_params = param_count(self.layer_sizes, self.extra_dim)
+        if params is not None:
+            device = params.device
+        self.flat = torch.zeros(self.n_models * self.n_params, device=device)
+        self.weights, self.biases, self.extra = self._views(self.flat)
+        self.grad_flat: torch.Tensor | None = None
+        self._member_of_element: torch.Tensor | None = None
         self._act = ACTIVATION_FORWARD[activation]
+        if params is not None:
+            self.load_member_params_(params)
 
     @property
     def device(self) -> torch.device:
         """The device the parameters live on."""
-        return self.params.device
+        return self.flat.device
+
+    def _block_shapes(self) -> list[tuple[int, ...]]:
+        n = self.n_models
+        shapes: list[tuple[int, ...]] = []
+        for fan_in, fan_out in zip(self.layer_sizes[:-1], self.layer_sizes[1:]):
+            shapes += [(n, fan_in, fan_out), (n, 1, fan_out)]
+        if self.extra_dim:
+            shapes.append((n, 1, self.extra_dim))
+        return shapes
+
+    def _blocks(self, flat: torch.Tensor) -> list[torch.Tensor]:
+        blocks, offset = [], 0
+        for shape in self._block_shapes():
+            size = math.prod(shape)
+            blocks.append(flat[offset : offset + size].view(shape))
+            offset += size
+        return blocks
 
     def _views(
         self, flat: torch.Tensor
     ) -> tuple[list[torch.Tensor], list[torch.Tensor], torch.Tensor | None]:
-        n = flat.shape[0]
-        weights, biases, offset = [], [], 0
-        for fan_in, fan_out in zip(self.layer_sizes[:-1], self.layer_sizes[1:]):
-            weights.append(flat[:, offset : offset + fan_in * fan_out].view(n, fan_in, fan_out))
-            offset += fan_in * fan_out
-            biases.append(flat[:, offset : offset + fan_out].view(n, 1, fan_out))
-            offset += fan_out
-        extra = flat[:, offset:].view(n, 1, self.extra_dim) if self.extra_dim else None
-        return weights, biases, extra
+        blocks = self._blocks(flat)
+        n_layers = len(self.layer_sizes) - 1
+        weights = blocks[0 : 2 * n_layers : 2]
+        biases = blocks[1 : 2 * n_layers : 2]
+        return weights, biases, (blocks[-1] if self.extra_dim else None)
+
+    def member_params(self) -> torch.Tensor:
+        """A member-major (E, P) copy: row e is member e's parameters, block by block."""
+        return torch.cat([b.reshape(self.n_models, -1) for b in self._blocks(self.flat)], dim=1)
+
+    def load_member_params_(self, params: torch.Tensor) -> None:
+        """Overwrite all parameters from a member-major (E, P) tensor."""
+        if tuple(params.shape) != (self.n_models, self.n_params):
+            raise ValueError(
+                f"params must have shape ({self.n_models}, {self.n_params}), "
+                f"got {tuple(params.shape)}"
+            )
+        offset = 0
+        for block in self._blocks(self.flat):
+            width = math.prod(block.shape[1:])
+            block.copy_(params[:, offset : offset + width].reshape(block.shape))
+            offset += width
+
+    def member_of_element(self) -> torch.Tensor:
+        """For each entry of :attr:`flat`, the index of the member it belongs to (int64)."""
+        if self._member_of_element is None:
+            ids = torch.arange(self.n_models, device=self.device)
+            self._member_of_element = torch.cat(
+                [ids.repeat_interleave(math.prod(s[1:])) for s in self._block_shapes()]
+            )
+        return self._member_of_element
 
     def enable_grads(self) -> None:
         """Allocate the gradient buffer that :meth:`backward` writes into."""
-        if self.grads is None:
-            self.grads = torch.zeros_like(self.params)
-            self._grad_weights, self._grad_biases, self.grad_extra = self._views(self.grads)
+        if self.grad_flat is None:
+            self.grad_flat = torch.zeros_like(self.flat)
+            self._grad_weights, self._grad_biases, self.grad_extra = self._views(self.grad_flat)
 
     def init_xavier_(
         self, generators: Sequence[torch.Generator], members_per_generator: int, extra_value: float
@@ -135,10 +178,9 @@ class StackedMLP:
         return hidden, h
 
     def backward(self, x: torch.Tensor, hidden: list[torch.Tensor], grad_out: torch.Tensor) -> None:
-        """Write d loss / d (weights, biases) into :attr:`grads` given d loss / d output.
+        """Write d loss / d (weights, biases) into :attr:`grad_flat` given d loss / d output.
 
-        ``grad_out`` is consumed (modified in place). The ``extra`` part of the buffer is left to
-        the caller (the head computes it).
+        The ``extra`` block of the buffer is left to the caller (the head computes it).
         """
         grad = grad_out
         inputs = [x, *hidden]
@@ -156,7 +198,7 @@ class StackedMLP:
             self.layer_sizes,
             self.activation,
             self.extra_dim,
-            params=self.params.index_select(0, index).contiguous(),
+            params=self.member_params().index_select(0, index),
         )
 
 

@@ -61,7 +61,7 @@ class EnsemblePolicy:
             (obs_dim, *config.hidden_sizes, action_spec.dim),
             config.activation,
             extra_dim=action_spec.dim if action_spec.is_box else 0,
-            params=params.detach().to(target, dtype=torch.float32).contiguous(),
+            params=params.detach().to(target, dtype=torch.float32),
         )
         self._mean_t = torch.as_tensor(standardizer.mean, dtype=torch.float64, device=target)
         self._std_t = torch.as_tensor(standardizer.std, dtype=torch.float64, device=target)
@@ -84,8 +84,8 @@ class EnsemblePolicy:
 
     @property
     def params(self) -> torch.Tensor:
-        """The (K, P) parameter tensor (shared, not a copy)."""
-        return self._net.params
+        """Member-major (K, P) copy of the parameters (row k: member k, layer by layer)."""
+        return self._net.member_params()
 
     @property
     def action_space(self) -> Any:
@@ -206,9 +206,7 @@ class EnsemblePolicy:
         x, _ = self._obs_tensor(obs)
         a = self._acts_tensor(acts, x.shape[0])
         old = self._net.select(torch.arange(k_old, device=self.device))
-        lp, lm = member_log_terms(
-            old, self.action_spec.is_box, x, a, self.config.eval_batch_size
-        )
+        lp, lm = member_log_terms(old, self.action_spec.is_box, x, a, self.config.eval_batch_size)
         log_w, _ = log_pair_weights(lp.double(), lm.double(), weight_norm)
         return torch.exp(log_w).cpu().numpy()
 
@@ -248,7 +246,7 @@ class EnsemblePolicy:
             "action_spec": self.action_spec.to_dict(),
             "obs_mean": torch.as_tensor(self.standardizer.mean, dtype=torch.float64),
             "obs_std": torch.as_tensor(self.standardizer.std, dtype=torch.float64),
-            "params": self.params.detach().cpu().clone(),
+            "params": self.params.cpu(),
             "training_stats": [s.to_dict() for s in self.training_stats],
         }
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -260,7 +258,9 @@ class EnsemblePolicy:
                 tmp.unlink()
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str], device: torch.device | str = "cpu") -> EnsemblePolicy:
+    def load(
+        cls, path: str | os.PathLike[str], device: torch.device | str = "cpu"
+    ) -> EnsemblePolicy:
         """Read a policy written by :meth:`save` onto ``device`` (default CPU)."""
         payload = torch.load(Path(path), map_location="cpu", weights_only=True)
         if not isinstance(payload, dict) or payload.get("format") != FORMAT:

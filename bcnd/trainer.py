@@ -7,11 +7,12 @@ gradient and every optimiser state is per member, and each fit's randomness (spl
 initialisation, minibatch order) comes from its own generator, so a fit does not depend on the
 other fits it is batched with.
 
-Schedule of one epoch: each member shuffles its own split (a seeded permutation drawn on the
-device) and walks it in minibatches of ``batch_size``; the last minibatch may be short. Splits of
-different sizes are padded to the longest one; padding carries zero weight, and a member whose
-split has run out of minibatches sits out the remaining lockstep step(s) of the epoch (its
-parameters and Adam moments stay unchanged), so each member makes exactly one pass per epoch.
+Schedule of one epoch: each member shuffles its own split (``torch.randperm`` on the device,
+from its fit's generator) and walks it in minibatches of ``batch_size``; the last minibatch may
+be short. Splits of different sizes are padded to the longest one; padding carries zero weight,
+and a member whose split has run out of minibatches sits out the remaining lockstep step(s) of
+the epoch (its parameters and Adam moments stay unchanged), so each member makes exactly one
+pass per epoch.
 The inner loop makes no host synchronisation; statistics are read once per iteration.
 """
 
@@ -38,9 +39,6 @@ from bcnd.validation import check_dataset
 from bcnd.weights import log_pair_weights, member_log_terms, weight_summary
 
 Callback = Callable[[IterationStats], None]
-
-# Keys of padding positions in the per-epoch argsort: above any uniform draw in [0, 1).
-_PAD_KEY = 2.0
 
 
 class BCND:
@@ -192,7 +190,7 @@ class _BatchedProgram:
         self._build_splits()
 
         self.weights = torch.ones(g_count * n_pad, device=device)
-        self.lr = torch.full((e_count,), cfg.learning_rate, dtype=torch.float64, device=device)
+        self.lr_host = np.full(e_count, cfg.learning_rate)
         self.net = StackedMLP(
             e_count,
             (self.obs_dim, *cfg.hidden_sizes, spec.dim),
@@ -201,7 +199,13 @@ class _BatchedProgram:
             device=device,
         )
         self.net.enable_grads()
-        self.opt = StackedAdam(self.net.params, self.net.grads, cfg.adam_betas, cfg.adam_eps)
+        self.opt = StackedAdam(
+            self.net.flat,
+            self.net.grad_flat,
+            self.net.member_of_element(),
+            cfg.adam_betas,
+            cfg.adam_eps,
+        )
 
     def _build_splits(self) -> None:
         """Algorithm 1 line 3: a seeded permutation of each fit's D cut into K parts."""
@@ -238,9 +242,9 @@ class _BatchedProgram:
         self.member_steps = steps
         self.member_steps_t = torch.as_tensor(steps, dtype=torch.float64, device=self.device)
         active = np.arange(s_count)[:, None] < steps[None, :]
-        self.active = torch.as_tensor(active[:, :, None], device=self.device)
+        self.active = torch.as_tensor(active, device=self.device)
         self.step_needs_mask = [not bool(row.all()) for row in active]
-        self.fit_key_len = [max(sizes[g * self.k : (g + 1) * self.k]) for g in range(self.n_fits)]
+        self.positions = torch.arange(length, device=self.device).expand(e_count, length)
 
     # -- the outer loop -------------------------------------------------------------------------
 
@@ -277,12 +281,13 @@ class _BatchedProgram:
                 history[g].append(stats)
                 if callback is not None:
                     callback(stats)
+        member_params = self.net.member_params()
         return [
             EnsemblePolicy(
                 cfg.replace(seed=self.seeds[g]),
                 self.spec,
                 self.standardizers[g],
-                self.net.params[g * self.k : (g + 1) * self.k].clone(),
+                member_params[g * self.k : (g + 1) * self.k].clone(),
                 history[g],
             )
             for g in range(self.n_fits)
@@ -311,9 +316,7 @@ class _BatchedProgram:
         log_w, log_e = log_pair_weights(lp, lm, cfg.weight_norm, dim=1)
         log_w = log_w.masked_fill(~self.row_valid, -math.inf)
         log_w_host = log_w.double().cpu().numpy()
-        summaries = [
-            weight_summary(log_w_host[g, : self.n_pairs[g]]) for g in range(g_count)
-        ]
+        summaries = [weight_summary(log_w_host[g, : self.n_pairs[g]]) for g in range(g_count)]
         lr_scales = [1.0] * g_count
         if cfg.weight_norm == "batch_mean":
             # The minibatch division cancels any per-fit constant: shift for float32 range.
@@ -329,8 +332,7 @@ class _BatchedProgram:
         if cfg.weight_norm == "eta_lr":
             eta_host = np.exp(log_e.double().cpu().numpy())
             lr_scales = [float(eta_host[g, : self.n_pairs[g]].mean()) for g in range(g_count)]
-            scale = torch.tensor(lr_scales, dtype=torch.float64, device=self.device)
-            self.lr = cfg.learning_rate * scale.repeat_interleave(self.k)
+            self.lr_host = cfg.learning_rate * np.repeat(np.asarray(lr_scales), self.k)
         self.weights = weights.reshape(-1).float()
         return summaries, lr_scales
 
@@ -340,22 +342,23 @@ class _BatchedProgram:
         """Shuffle every member's split; returns (S, E, B, ...) obs, acts, coef, coef sums."""
         e_count, s_count, b = self.n_models, self.n_steps, self.cfg.batch_size
         length = s_count * b
-        keys = torch.full((e_count, length), _PAD_KEY, device=self.device)
-        for g, gen in enumerate(self.generators):
-            rows = slice(g * self.k, (g + 1) * self.k)
-            width = self.fit_key_len[g]
-            keys[rows, :width] = torch.rand((self.k, width), generator=gen, device=self.device)
-        keys.masked_fill_(~self.pos_valid, _PAD_KEY)
-        perm = keys.argsort(dim=1)
-        idx = self.member_index.gather(1, perm)
+        # Padding positions keep their place (the identity), so they stay at the end.
+        perm = self.positions.clone()
+        for e, size in enumerate(self.split_sizes):
+            gen = self.generators[e // self.k]
+            perm[e, :size] = torch.randperm(size, generator=gen, device=self.device)
+        idx = self.member_index.gather(1, perm).view(-1)
 
         def lockstep(t: torch.Tensor) -> torch.Tensor:
             return t.view(e_count, s_count, b, *t.shape[2:]).transpose(0, 1).contiguous()
 
-        obs = lockstep(self.obs_flat[idx])
-        acts = self.acts_flat[idx]
-        acts = lockstep(acts if self.spec.is_box else acts.unsqueeze(-1))
-        w = self.weights[idx]
+        obs = lockstep(self.obs_flat.index_select(0, idx).view(e_count, length, -1))
+        acts = self.acts_flat.index_select(0, idx)
+        if self.spec.is_box:
+            acts = lockstep(acts.view(e_count, length, -1))
+        else:
+            acts = lockstep(acts.view(e_count, length, 1))
+        w = self.weights.index_select(0, idx).view(e_count, length)
         if self.cfg.weight_norm == "batch_mean":
             w = (w * self.pos_valid).view(e_count, s_count, b)
             coef = (w / w.sum(-1, keepdim=True).clamp_min(1e-30)).view(e_count, length)
@@ -369,12 +372,16 @@ class _BatchedProgram:
         cfg, net, opt = self.cfg, self.net, self.opt
         loss_sum = torch.zeros(self.n_models, device=self.device)
         steps_before = torch.zeros(self.n_models, dtype=torch.float64, device=self.device)
+        lr = torch.as_tensor(self.lr_host, dtype=torch.float64, device=self.device)
+        # One shared lr and step count: host floats, no per-member tensors in the inner loop.
+        shared = len(set(self.member_steps.tolist())) == 1 and len(set(self.lr_host)) == 1
         is_box = self.spec.is_box
         for epoch in range(cfg.epochs):
             obs, acts, coef, coef_sum = self._epoch_batches()
-            step_size, inv_bc2 = opt.step_scales(
-                self.lr, steps_before, self.n_steps, self.member_steps_t
-            )
+            if not shared:
+                step_sizes, bc2s = opt.member_scales(
+                    lr, steps_before, self.n_steps, self.member_steps_t
+                )
             track = epoch == cfg.epochs - 1
             for s in range(self.n_steps):
                 x = obs[s]
@@ -386,7 +393,11 @@ class _BatchedProgram:
                 else:
                     grad_out, loss = categorical_loss_grad(out, acts[s], coef[s], track)
                 net.backward(x, hidden, grad_out)
-                opt.step(step_size[s], inv_bc2[s], self.active[s] if self.step_needs_mask[s] else None)
+                if shared:
+                    opt.shared_step(float(self.lr_host[0]), epoch * self.n_steps + s + 1)
+                else:
+                    active = self.active[s] if self.step_needs_mask[s] else None
+                    opt.step(step_sizes[s], bc2s[s], active)
                 if loss is not None:
                     loss_sum += loss
             steps_before += self.member_steps_t

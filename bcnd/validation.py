@@ -32,7 +32,9 @@ def check_observations(obs: Any, obs_dim: int | None = None, what: str = "obs") 
     return arr.astype(np.float64, copy=False)
 
 
-def check_actions(acts: Any, spec: ActionSpec, n: int | None = None, what: str = "acts") -> np.ndarray:
+def check_actions(
+    acts: Any, spec: ActionSpec, n: int | None = None, what: str = "acts"
+) -> np.ndarray:
     """Return actions in the head's form, checked against the action space.
 
     Box actions come back as float64 (n, dim); (n,) is accepted when dim == 1. Discrete actions

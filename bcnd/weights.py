@@ -34,7 +34,7 @@ def log_mixture_density(log_probs: torch.Tensor, dim: int = 0) -> torch.Tensor:
 
 
 def log_eta(log_modes: torch.Tensor, dim: int = 0) -> torch.Tensor:
-    """log eta = log K_old - log sum_k pi^k(mu^k(s)|s), from members' log-densities at their modes."""
+    """log eta = log K_old - log sum_k pi^k(mu^k(s)|s), from log-densities at members' modes."""
     return math.log(log_modes.shape[dim]) - torch.logsumexp(log_modes, dim=dim)
 
 

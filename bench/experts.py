@@ -95,14 +95,36 @@ class ExpertPolicy:
         out = (obs - self.obs_mean) / np.sqrt(self.obs_var + OBS_EPS)
         return np.clip(out, -OBS_CLIP, OBS_CLIP).astype(np.float32)
 
-    @torch.no_grad()
+    def __post_init__(self) -> None:
+        # Small batches (16 envs) make SB3's per-call Distribution objects the bottleneck of
+        # collection; the actor is a plain MLP, so run it with numpy matrices instead.
+        layers, acts = [], []
+        for module in list(self.policy.mlp_extractor.policy_net) + [self.policy.action_net]:
+            if isinstance(module, torch.nn.Linear):
+                layers.append((module.weight.detach().double().numpy().T.copy(),
+                               module.bias.detach().double().numpy().copy()))
+                acts.append(None)
+            elif isinstance(module, torch.nn.Tanh):
+                acts[-1] = np.tanh
+            elif isinstance(module, torch.nn.ReLU):
+                acts[-1] = lambda x: np.maximum(x, 0.0)
+            else:
+                raise TypeError(f"unsupported expert layer {type(module).__name__}")
+        self._layers = list(zip(layers, acts))
+        self._std = (None if self.discrete else
+                     np.exp(self.policy.log_std.detach().double().numpy()))
+
     def dist_params(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For Box actions (mean, std) per row; for Discrete (probabilities, empty array)."""
-        obs_t = torch.as_tensor(self.normalize_obs(np.atleast_2d(obs)))
-        dist = self.policy.get_distribution(obs_t).distribution
+        x = self.normalize_obs(np.atleast_2d(obs)).astype(np.float64)
+        for (w, b), act in self._layers:
+            x = x @ w + b
+            if act is not None:
+                x = act(x)
         if self.discrete:
-            return dist.probs.numpy().astype(np.float64), np.empty(0)
-        return dist.mean.numpy().astype(np.float64), dist.stddev.numpy().astype(np.float64)
+            x = np.exp(x - x.max(axis=1, keepdims=True))
+            return x / x.sum(axis=1, keepdims=True), np.empty(0)
+        return x, np.broadcast_to(self._std, x.shape)
 
     def sample(self, obs: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
         """One sampled action per row of ``obs``, row i drawing only from ``rngs[i]``.

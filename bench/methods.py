@@ -142,10 +142,13 @@ class Method(ABC):
         self.config = config if config is not None else self.Config()
 
     @classmethod
-    def configure(cls, profile_overrides: dict[str, Any]) -> Any:
-        """The config for a suite cell: defaults, then the cell's overrides."""
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+        """The config for a suite cell under ``profile``: defaults, then the cell's overrides.
+
+        Methods whose budget scales with the profile (epochs, env steps) override this.
+        """
         base = cls.Config()
-        return base.replace(**profile_overrides) if profile_overrides else base
+        return dataclasses.replace(base, **overrides) if overrides else base
 
     @abstractmethod
     def fit(self, data: MethodInput) -> FitResult:
@@ -173,21 +176,28 @@ def register_method(cls: type[Method]) -> type[Method]:
     return cls
 
 
-_BUILTIN_MODULES = ["baselines.bc"]
 _loaded = False
 
 
 def load_methods() -> Registry[type[Method]]:
-    """Import the built-in baselines and third-party entry points once; return the registry."""
+    """Import every ``baselines`` module and third-party entry point once; return the registry.
+
+    A new method is therefore one module in ``baselines/`` with one ``@register_method``
+    (modules whose name starts with ``_`` hold shared parts and register nothing).
+    """
     global _loaded
     if _loaded:
         return METHODS
     _loaded = True
     import importlib
+    import pkgutil
     from importlib.metadata import entry_points
 
-    for module in _BUILTIN_MODULES:
-        importlib.import_module(module)
+    import baselines
+
+    for info in sorted(pkgutil.iter_modules(baselines.__path__), key=lambda m: m.name):
+        if not info.name.startswith("_"):
+            importlib.import_module(f"baselines.{info.name}")
     for ep in entry_points(group="noisyil.methods"):
         obj = ep.load()
         if isinstance(obj, type) and issubclass(obj, Method) and obj.name not in METHODS:

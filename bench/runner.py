@@ -98,8 +98,8 @@ def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     for c in cells:
         overrides = dict(c.overrides)
         if c.method in ("bc-single", "bc-ensemble", "bcnd", "bc-clean"):
-            k = overrides.get("K", 1 if c.method in ("bc-single", "bc-clean") else 5)
-            m = overrides.get("M", 5 if c.method == "bcnd" else 1)
+            k = overrides.get("n_members", 1 if c.method in ("bc-single", "bc-clean") else 5)
+            m = overrides.get("n_iterations", 5 if c.method == "bcnd" else 1)
             per_member = c.n_pairs / k if c.method == "bcnd" else c.n_pairs
             n_total = c.n_pairs * (21 if c.eps is None else 1)
             per_member *= n_total / c.n_pairs

@@ -24,6 +24,8 @@ class Profile:
         seeds: runs per setting (paper: 5; a suite may fix its own, Table 2 used 3).
         eval_episodes: evaluation episodes per cell (the paper does not say; 50 here).
         env_steps: environment-step budget of interaction methods.
+        offline_steps: gradient steps of offline-RL references (d3rlpy's MuJoCo
+            reproductions use 500,000).
         max_pairs: cap on N (smoke runs only), None for no cap.
     """
 
@@ -32,6 +34,7 @@ class Profile:
     seeds: int
     eval_episodes: int
     env_steps: int
+    offline_steps: int
     max_pairs: int | None = None
     description: str = ""
 
@@ -39,11 +42,16 @@ class Profile:
 PROFILES: Registry[Profile] = Registry("profile")
 for _p in [
     Profile("paper", epochs=500, seeds=5, eval_episodes=50, env_steps=1_000_000,
-            description="the paper's settings (500 epochs, 5 runs; 1M env steps)"),
+            offline_steps=500_000,
+            description="the paper's settings (500 epochs, 5 runs; 1M env steps, 500k "
+                        "offline-RL steps)"),
     Profile("quick", epochs=100, seeds=2, eval_episodes=10, env_steps=200_000,
-            description="a fifth of the epochs, 2 seeds, 10 eval episodes, 200k env steps"),
-    Profile("smoke", epochs=2, seeds=1, eval_episodes=2, env_steps=2_048, max_pairs=1_000,
-            description="end-to-end plumbing check: minutes, numbers meaningless"),
+            offline_steps=20_000,
+            description="a fifth of the epochs, 2 seeds, 10 eval episodes, 200k env steps, "
+                        "20k offline-RL steps"),
+    Profile("smoke", epochs=2, seeds=1, eval_episodes=2, env_steps=2_048, offline_steps=200,
+            max_pairs=1_000, description="end-to-end plumbing check: minutes, numbers "
+                                          "meaningless"),
 ]:
     PROFILES.register(_p.name, _p)
 
@@ -108,13 +116,14 @@ class Suite:
         # a suite's own run count is the paper's (Table 2: 3 runs); other profiles keep theirs
         n_seeds = self.seeds if self.seeds is not None and profile.name == "paper" else (
             profile.seeds)
+        sizes = list(dict.fromkeys(  # the smoke cap can merge sizes: keep each once
+            min(n, profile.max_pairs) if profile.max_pairs is not None else n
+            for n in self.n_pairs))
         out = []
         for task in self.tasks:
             for noise in self.noises:
                 for eps in self.eps:
-                    for n in self.n_pairs:
-                        if profile.max_pairs is not None:
-                            n = min(n, profile.max_pairs)
+                    for n in sizes:
                         for seed in range(n_seeds):
                             for v in self.variants:
                                 out.append(Cell(self.name, profile.name, v.method, v.label,
@@ -137,11 +146,19 @@ for _s in [
     Suite("table2", "Table 2: K / K_old ablation, N=50,000, uniform noise at eps=0.3 "
           "(the caption gives no eps; 0.3 is our reading), 3 runs",
           (Variant("bc-single", "BC-Single"), Variant("bc-ensemble", "BC-Ensemble(K=5)"),
-           Variant("bcnd", "BCND(K=1,K_old=1)", (("K", 1), ("K_old", 1))),
-           Variant("bcnd", "BCND(K=5,K_old=1)", (("K", 5), ("K_old", 1))),
-           Variant("bcnd", "BCND(K=1,K_old=5)", (("K", 1), ("K_old", 5))),
-           Variant("bcnd", "BCND(K=5,K_old=5)", (("K", 5), ("K_old", 5)))),
+           Variant("bcnd", "BCND(K=1,K_old=1)", (("n_members", 1), ("n_old_members", 1))),
+           Variant("bcnd", "BCND(K=5,K_old=1)", (("n_members", 5), ("n_old_members", 1))),
+           Variant("bcnd", "BCND(K=1,K_old=5)", (("n_members", 1), ("n_old_members", 5))),
+           Variant("bcnd", "BCND(K=5,K_old=5)", (("n_members", 5), ("n_old_members", 5)))),
           MUJOCO, eps=(0.3,), seeds=3),
+    Suite("fig2-references", "Figure 2 A-C grid for the references that use information the "
+          "imitation methods do not get (true rewards, noise flags)",
+          (Variant("bc-clean", "BC-Clean"), Variant("td3bc", "TD3+BC"), Variant("iql", "IQL"),
+           Variant("cql", "CQL"), Variant("d3rlpy-bc", "d3rlpy-BC")),
+          MUJOCO, noises=("uniform", "gaussian", "zero"), eps=EPS_GRID),
+    Suite("fig3-references", "Figure 3 grid for the references (discrete tasks)",
+          (Variant("bc-clean", "BC-Clean"), Variant("discrete-bc", "d3rlpy-DiscreteBC"),
+           Variant("discrete-cql", "DiscreteCQL")), DISCRETE, eps=EPS_GRID),
     Suite("fig3", "Figure 3: score vs eps on the four discrete tasks, uniform noise",
           BC_FAMILY, DISCRETE, eps=EPS_GRID),
     Suite("table1", "Table 1: pooled data (10,000 pairs at each eps in 0, 0.05, ..., 1), "

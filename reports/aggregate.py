@@ -15,7 +15,6 @@ Conventions (stated in every report):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -247,7 +246,3 @@ def table2_average(agg: pd.DataFrame, label: str, suite: str = "table2"
     std = float(np.std(means, ddof=1)) if len(means) > 1 else float("nan")
     return float(np.mean(means)), std, len(means)
 
-
-def is_missing(value: object) -> bool:
-    """True for None and NaN (pandas' missing values in a frame cell)."""
-    return value is None or (isinstance(value, float) and math.isnan(value))

@@ -46,12 +46,15 @@ def resolve_results(results: str | Path | None, root: Path = DEFAULT_RESULTS) ->
 def main(args: argparse.Namespace) -> Path:
     """Run ``bench report`` for parsed ``args`` (.results, .format, .out, .no_figures).
 
+    An optional ``.reps`` sets the bootstrap replications of the IQM intervals (default 2000).
+
     Prints and returns the path of the written report.
     """
     results = resolve_results(getattr(args, "results", None))
     out = getattr(args, "out", None)
     path = write_report(results, formats=(getattr(args, "format", None) or "md",),
                         figures=not getattr(args, "no_figures", False),
-                        out_dir=Path(out) if out else None)
+                        out_dir=Path(out) if out else None,
+                        reps=int(getattr(args, "reps", None) or 2000))
     print(path)
     return path

@@ -23,9 +23,7 @@ import pandas as pd
 
 from reports import paper
 from reports.atomic import save_figure
-from reports.tables import fmt_setting
-
-DEMONSTRATOR = "noisy demonstrator"
+from reports.tables import DEMONSTRATOR, fmt_setting
 
 
 @dataclass(frozen=True)
@@ -113,7 +111,12 @@ def curve_figure(agg: pd.DataFrame, suite: str, x: str, out_dir: Path) -> Figure
             ax.fill_between(xs, m - s, m + s, color=colors[label], alpha=0.2, lw=0)
             handles[label] = line
         if x == "n_pairs":
+            from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
             ax.set_xscale("log")
+            ax.xaxis.set_major_locator(FixedLocator(sorted(set(g[x].astype(float)))))
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{int(round(v)):,}"))
+            ax.xaxis.set_minor_locator(NullLocator())
         ax.set_title(_panel_title(x, key), fontsize=9)
         ax.set_xlabel("eps (probability of a non-optimal action)" if x == "eps"
                       else "state-action pairs N")
@@ -151,8 +154,8 @@ def bar_figure(agg: pd.DataFrame, suite: str, out_dir: Path) -> FigureFile | Non
     colors = _palette(labels)
     width = 0.8 / len(labels)
     with sns.axes_style("whitegrid"), sns.plotting_context("paper"):
-        fig = Figure(figsize=(max(5.0, 1.1 * len(groups) * max(1, len(labels)) * 0.45 + 2), 3.8),
-                     layout="constrained")
+        per_group = max(1.6, 0.6 + 0.3 * len(labels))
+        fig = Figure(figsize=(2.5 + per_group * len(groups), 3.8), layout="constrained")
         ax = fig.subplots()
     marked = False
     for j, label in enumerate(labels):
@@ -174,7 +177,11 @@ def bar_figure(agg: pd.DataFrame, suite: str, out_dir: Path) -> FigureFile | Non
     ax.set_xticks(range(len(groups)), [name for name, _ in groups], fontsize=8)
     ax.set_ylabel("normalised score")
     ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
-    ax.legend(fontsize=7, ncol=2, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    handles, names = ax.get_legend_handles_labels()
+    order = sorted(range(len(names)), key=lambda i: names[i] == "paper")
+    ax.legend([handles[i] for i in order], [names[i] for i in order], fontsize=7,
+              ncol=1 if len(names) < 8 else 2, frameon=False, loc="upper left",
+              bbox_to_anchor=(1.0, 1.0))
     return _save(fig, out_dir, f"{suite}_bars", f"Normalised score per task and method ({suite})")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pandas as pd
 from pandas.io.formats.style import Styler
 
-from reports.tables import Table
+from reports.tables import Table, is_numeric
 
 #: Characters of our display strings and their LaTeX spelling (applied after escaping).
 _SYMBOLS = {"±": r"$\pm$", "—": "--", "†": r"$^\dagger$", "…": r"\ldots{}", "←": r"$\leftarrow$",
@@ -20,6 +20,8 @@ _ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": 
 
 #: Tables with more columns than this are scaled to the line width.
 WIDE = 8
+#: Text columns with longer cells than this wrap (a ``p`` column).
+LONG = 40
 
 
 def escape(text: str) -> str:
@@ -35,6 +37,12 @@ def symbols(latex: str) -> str:
     return latex
 
 
+def _align(column: pd.Series) -> str:
+    if is_numeric(column):
+        return "r"
+    return "p{0.3\\linewidth}" if column.astype(str).str.len().max() > LONG else "l"
+
+
 def frame_to_latex(frame: pd.DataFrame) -> str:
     """A booktabs ``tabular`` of ``frame`` (string cells), index levels as leading columns."""
     n_index = frame.index.nlevels
@@ -46,7 +54,7 @@ def frame_to_latex(frame: pd.DataFrame) -> str:
             [(n, *pad) for n in names] + list(frame.columns))
     styler = (Styler(flat).hide(axis="index").format(escape="latex")
               .format_index(escape="latex", axis=1))
-    column_format = "l" * n_index + "r" * len(frame.columns)
+    column_format = "l" * n_index + "".join(_align(frame[c]) for c in frame.columns)
     tex = styler.to_latex(hrules=True, column_format=column_format, multicol_align="c")
     tex = symbols(tex)
     if n_index + len(frame.columns) > WIDE:
@@ -61,7 +69,7 @@ def table_to_latex(table: Table) -> str:
                  else "\\emph{(no rows)}")
     parts.append("\\end{center}")
     if table.notes:
-        parts += ["\\begin{itemize}", *[f"\\item {escape(n)}" for n in table.notes],
+        parts += ["\\begin{itemize}", *[f"\\item{{}} {escape(n)}" for n in table.notes],
                   "\\end{itemize}"]
     return "\n".join(parts) + "\n"
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from reports.tables import Table
+from reports.tables import Table, is_numeric
 
 
 def _cell(value: object) -> str:
@@ -25,7 +25,8 @@ def frame_to_markdown(frame: pd.DataFrame) -> str:
     """``frame`` (string cells) as a Markdown pipe table, index levels first."""
     index_names = [str(n) if n is not None else "" for n in frame.index.names]
     header = [*index_names, *(_column_name(c) for c in frame.columns)]
-    align = [":---"] * len(index_names) + ["---:"] * len(frame.columns)
+    align = [":---"] * len(index_names) + [
+        "---:" if is_numeric(frame[c]) else ":---" for c in frame.columns]
     lines = ["| " + " | ".join(_cell(h) for h in header) + " |",
              "| " + " | ".join(align) + " |"]
     for key, row in zip(frame.index, frame.itertuples(index=False), strict=True):

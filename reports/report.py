@@ -131,8 +131,8 @@ def render_markdown(report: Report, figures: dict[str, list[FigureFile]], out_di
 def render_latex(report: Report, figures: dict[str, list[FigureFile]], out_dir: Path) -> str:
     """A standalone LaTeX document (booktabs, graphicx); figures included as PDF."""
     parts = [PREAMBLE, f"\\section*{{Results: {escape(', '.join(report.suites))}}}",
-             "\\begin{itemize}", *[f"\\item {escape(s)}" for s in _summary(report)],
-             *[f"\\item {escape(c)}" for c in CONVENTIONS], "\\end{itemize}"]
+             "\\begin{itemize}", *[f"\\item{{}} {escape(s)}" for s in _summary(report)],
+             *[f"\\item{{}} {escape(c)}" for c in CONVENTIONS], "\\end{itemize}"]
     for suite in report.suites:
         parts.append(f"\\section*{{Suite {escape(suite)}}}")
         for table in suite_tables(report, suite):

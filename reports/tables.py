@@ -8,13 +8,14 @@
 
 Methods with ``kind != "imitation"`` (references using extra information, oracles reading the
 noise flags) never share a table with the methods under test: they get their own block.
-Cells read "mean ± std" (std over seeds, ddof=0); a cell with fewer seeds than most others in
-its table is marked "(n=K)".
+Cells read "mean ± std" (std over seeds, ddof=0; just the mean for a single seed); a cell with
+fewer seeds than most others in its table is marked "(n=K)".
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ from reports import paper
 from reports.aggregate import ALL_TASKS, table2_average
 
 MISSING = "—"
+DEMONSTRATOR = "noisy demonstrator"
 SETTING_NAMES = {"task": "task", "noise": "noise", "eps": "eps", "n_pairs": "pairs"}
 
 
@@ -66,6 +68,14 @@ def _nan(value: object) -> bool:
     return value is None or (isinstance(value, float) and math.isnan(value))
 
 
+_NUMERIC = re.compile(r"^[-+—]?[0-9.,]*[0-9—]")
+
+
+def is_numeric(column: pd.Series) -> bool:
+    """Whether every cell of a display column starts like a number (or is the missing mark)."""
+    return all(_NUMERIC.match(str(v)) for v in column)
+
+
 def varying_settings(agg: pd.DataFrame) -> list[str]:
     """The setting columns (noise, eps, n_pairs) that take more than one value in ``agg``."""
     return [c for c in ("noise", "eps", "n_pairs") if agg[c].nunique(dropna=False) > 1]
@@ -76,7 +86,8 @@ def _modal_n(agg: pd.DataFrame) -> int:
 
 
 def _cell(row: pd.Series, modal_n: int) -> str:
-    text = fmt_mean_std(row["mean"], row["std"])
+    # One seed has no spread to report: show the mean alone.
+    text = fmt_mean_std(row["mean"], row["std"] if int(row["n"]) > 1 else float("nan"))
     return text if int(row["n"]) == modal_n else f"{text} (n={int(row['n'])})"
 
 
@@ -193,17 +204,30 @@ def table2(agg: pd.DataFrame, suite: str = "table2") -> Table:
     return Table("Table 2: ablation over K and K_old", _frame(rows, keys, columns), notes)
 
 
-def settings_table(agg: pd.DataFrame, suite: str, title: str | None = None) -> Table:
-    """Generic layout: rows = (task, noise, eps, pairs), columns = labels, "mean ± std"."""
+def settings_table(agg: pd.DataFrame, suite: str, title: str | None = None,
+                   demonstrator: bool = False) -> Table:
+    """Generic layout: rows = (task, noise, eps, pairs), columns = labels, "mean ± std".
+
+    With ``demonstrator``, a last column gives the noisy demonstrator's own normalised score
+    (mean ± std over the distinct datasets of the row), when the records carry it.
+    """
     keys = ["task", "noise", "eps", "n_pairs"]
-    labels = paper.label_order(set(agg["label"]), suite)
+    columns: list[object] = list(paper.label_order(set(agg["label"]), suite))
     rows = {k: {} for k in _sorted_rows(agg, keys, suite)}
     modal = _modal_n(agg)
     for _, r in agg.iterrows():
         rows[_row_key(r, keys)][r["label"]] = _cell(r, modal)
     notes = [_seed_note(agg)] if len(agg) else []
-    return Table(title or f"Normalised score ({suite})",
-                 _frame(rows, keys, list(labels)), notes)
+    demo = agg.dropna(subset=["demonstrator_mean"])
+    if demonstrator and len(demo):
+        columns.append(DEMONSTRATOR)
+        for key, g in demo.groupby(keys, dropna=False, sort=False):
+            row = _row_key(pd.Series(dict(zip(keys, key, strict=True))), keys)
+            rows[row][DEMONSTRATOR] = fmt_mean_std(g["demonstrator_mean"].mean(),
+                                                   g["demonstrator_std"].mean())
+        notes.append(f"{DEMONSTRATOR} = normalised return of the noisy demonstrations "
+                     "themselves (dataset.demonstrator_normalized), mean ± std over datasets.")
+    return Table(title or f"Normalised score ({suite})", _frame(rows, keys, columns), notes)
 
 
 def main_table(agg: pd.DataFrame, suite: str) -> Table:
@@ -213,7 +237,7 @@ def main_table(agg: pd.DataFrame, suite: str) -> Table:
         return table1(sub, suite)
     if suite == "table2":
         return table2(sub, suite)
-    return settings_table(sub[sub["kind"] == "imitation"], suite)
+    return settings_table(sub[sub["kind"] == "imitation"], suite, demonstrator=True)
 
 
 def references_table(agg: pd.DataFrame, suite: str) -> Table | None:
@@ -244,7 +268,7 @@ def references_table(agg: pd.DataFrame, suite: str) -> Table | None:
     else:
         table = settings_table(refs, suite, title)
     table.notes = [_seed_note(refs), "given: " + "; ".join(
-        f"{label} ({kind}) <- {given or 'nothing listed'}"
+        f"{label} ({kind}): {given or 'nothing listed'}"
         for (label, kind), given in _given(refs).items())]
     return table
 

@@ -1,0 +1,1 @@
+"""Methods behind the registry: one module per method family (see ``bench.methods``)."""

@@ -1,0 +1,70 @@
+"""BC-Single, BC-Ensemble and BCND: one batched trainer (``bcnd``), three configurations.
+
+All three see state-action pairs only.  Several cells of the same variant are trained as
+one batched program (``fit_many``), which is how suites call them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar
+
+from bcnd import BCND, BCNDConfig
+from bench.methods import FitResult, Info, Method, MethodInput, register_method
+
+
+class _BCFamily(Method):
+    """Shared adapter: the profile sets the epochs, the cell's seed seeds the fit."""
+
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS})
+    Config: ClassVar[type] = BCNDConfig
+    supports_batched_fits: ClassVar[bool] = True
+    preset: ClassVar[str] = "paper"
+
+    @classmethod
+    def default_config(cls) -> BCNDConfig:
+        if cls.preset == "bc_single":
+            return BCNDConfig.bc_single()
+        if cls.preset == "bc_ensemble":
+            return BCNDConfig.bc_ensemble()
+        return BCNDConfig()
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> BCNDConfig:
+        cfg = dataclasses.replace(cls.default_config(), epochs=profile.epochs)
+        return dataclasses.replace(cfg, **overrides) if overrides else cfg
+
+    def __init__(self, config: BCNDConfig | None = None) -> None:
+        super().__init__(config if config is not None else self.default_config())
+
+    def fit(self, data: MethodInput) -> FitResult:
+        return self.fit_many([data])[0]
+
+    def fit_many(self, datas: list[MethodInput]) -> list[FitResult]:
+        trainer = BCND(self.config, action_space=datas[0].action_space)
+        policies = trainer.fit_many([(d.observations, d.actions) for d in datas],
+                                    seeds=[d.seed for d in datas])
+        return [FitResult(p, grad_steps=p.total_member_grad_steps,
+                          info={"iterations": [dataclasses.asdict(s) for s in p.training_stats]})
+                for p in policies]
+
+
+@register_method
+class BCSingle(_BCFamily):
+    name = "bc-single"
+    description = "plain BC: one Gaussian/softmax policy trained on all of D"
+    preset = "bc_single"
+
+
+@register_method
+class BCEnsemble(_BCFamily):
+    name = "bc-ensemble"
+    description = "K=5 BC policies, each on all of D from its own initialisation"
+    preset = "bc_ensemble"
+
+
+@register_method
+class BCNDMethod(_BCFamily):
+    name = "bcnd"
+    description = "BCND (Sasaki & Yamashina 2021): K=5, M=5, weights pi_old(a|s) * eta"
+    preset = "paper"

@@ -1,0 +1,304 @@
+"""Throughput of the batched BCND trainer against imitation 1.0.1's ``bc.BC``, side by side.
+
+Both train the same network (2x100 tanh, Gaussian with state-independent log-std, Adam, batch
+128) on the same synthetic Hopper-shaped data (obs dim 11, act dim 3, N = 50,000), in one
+process with one torch thread. Reported:
+
+* imitation ``bc.BC`` samples/s (a fixed number of batches after a warm-up),
+* BCND member-samples/s in total and per member (K = 5, one iteration), and for several fits
+  batched with ``fit_many``,
+* the wall time of a paper-scale fit (K = 5, M = 5, 500 epochs: 125M member-samples); with
+  ``quick=True`` it is extrapolated from a short fit, and says so,
+* peak memory (``ru_maxrss``; ``torch.cuda.max_memory_allocated`` on CUDA),
+* next to every wall-clock rate, the same rate over this process's CPU time
+  (``time.process_time``): on a machine whose cores are shared with other jobs, wall-clock
+  rates fall with the share of a core this process gets, CPU-time rates much less so,
+* achieved training FLOP/s against this machine's single-thread fp32 matmul peak, measured in
+  the same run (1024x1024 matmuls).
+
+Usage: ``python -m bench.perf_bcnd [--quick] [--device cpu|cuda]``. Ratios matter more than
+absolute numbers on a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import resource
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from bcnd import BCND, BCNDConfig
+
+OBS_DIM, ACT_DIM, N_PAIRS = 11, 3, 50_000
+HIDDEN = (100, 100)
+BATCH = 128
+PAPER_EPOCHS, PAPER_ITERS, K = 500, 5, 5
+
+
+def synthetic_hopper(n: int = N_PAIRS, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Hopper-shaped pairs: Gaussian observations; actions in [-1, 1], 30% uniform noise."""
+    rng = np.random.default_rng(seed)
+    obs = rng.normal(size=(n, OBS_DIM))
+    proj = rng.normal(size=(OBS_DIM, ACT_DIM)) / np.sqrt(OBS_DIM)
+    acts = np.tanh(obs @ proj + 0.1 * rng.normal(size=(n, ACT_DIM)))
+    noisy = rng.random(n) < 0.3
+    acts[noisy] = rng.uniform(-1, 1, size=(int(noisy.sum()), ACT_DIM))
+    return obs, acts
+
+
+def flops_per_sample(sizes: tuple[int, ...] = (OBS_DIM, *HIDDEN, ACT_DIM)) -> int:
+    """Matmul FLOPs of one training sample: forward, weight gradients, input gradients."""
+    macs = [i * o for i, o in zip(sizes[:-1], sizes[1:])]
+    return 2 * sum(macs) + 2 * sum(macs) + 2 * sum(macs[1:])
+
+
+def matmul_peak(device: torch.device, size: int = 1024, reps: int = 10) -> float:
+    """Best-of fp32 matmul FLOP/s at the current thread count."""
+    a = torch.randn(size, size, device=device)
+    b = torch.randn(size, size, device=device)
+    best = float("inf")
+    for _ in range(3):
+        _sync(device)
+        start = time.perf_counter()
+        for _ in range(reps):
+            a @ b
+        _sync(device)
+        best = min(best, (time.perf_counter() - start) / reps)
+    return 2 * size**3 / best
+
+
+def imitation_bc_throughput(
+    obs: np.ndarray, acts: np.ndarray, n_batches: int, device: torch.device
+) -> dict[str, float]:
+    """imitation 1.0.1 ``bc.BC`` samples/s (wall and CPU time), SB3 2x100 tanh ActorCriticPolicy."""
+    from imitation.algorithms import bc
+    from imitation.data import types
+    from imitation.util import logger as imit_logger
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    obs_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), dtype=np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
+    policy = ActorCriticPolicy(
+        observation_space=obs_space,
+        action_space=act_space,
+        lr_schedule=lambda _: 1e-4,
+        # No value layers: BC never trains them, so this is the fastest fair setting for it.
+        net_arch={"pi": list(HIDDEN), "vf": []},
+        activation_fn=torch.nn.Tanh,
+    )
+    transitions = types.Transitions(
+        obs=obs.astype(np.float32),
+        acts=acts.astype(np.float32),
+        infos=np.array([{}] * len(obs)),
+        next_obs=obs.astype(np.float32),
+        dones=np.zeros(len(obs), dtype=bool),
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        quiet = imit_logger.configure(folder=folder, format_strs=[])
+        trainer = bc.BC(
+            observation_space=obs_space,
+            action_space=act_space,
+            rng=np.random.default_rng(0),
+            policy=policy,
+            demonstrations=transitions,
+            batch_size=BATCH,
+            optimizer_kwargs={"lr": 1e-4},
+            device=device,
+            custom_logger=quiet,
+        )
+        trainer.train(n_batches=20, log_interval=10**9, progress_bar=False)
+        _sync(device)
+        start, cpu_start = time.perf_counter(), time.process_time()
+        trainer.train(n_batches=n_batches, log_interval=10**9, progress_bar=False)
+        _sync(device)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    samples = n_batches * BATCH
+    return {"samples_per_s": samples / wall, "cpu_samples_per_s": samples / cpu}
+
+
+def bcnd_throughput(
+    obs: np.ndarray, acts: np.ndarray, epochs: int, device: torch.device, n_fits: int = 1
+) -> dict[str, float]:
+    """Member-samples/s of one (unweighted) iteration of K=5 members, ``n_fits`` batched.
+
+    Wall and CPU time span the whole call (data set-up included), so use enough epochs.
+    """
+    space = spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
+    cfg = BCNDConfig(n_iterations=1, epochs=epochs, device=str(device))
+    trainer = BCND(cfg, space)
+    start, cpu_start = time.perf_counter(), time.process_time()
+    trainer.fit_many([(obs, acts)] * n_fits)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    member_samples = n_fits * len(obs) * epochs  # disjoint splits: an epoch is N per fit
+    return {
+        "member_samples_per_s": member_samples / wall,
+        "per_member_samples_per_s": member_samples / wall / (n_fits * K),
+        "cpu_member_samples_per_s": member_samples / cpu,
+        "wall_s": wall,
+    }
+
+
+def paper_fit_time(
+    obs: np.ndarray, acts: np.ndarray, device: torch.device, quick: bool
+) -> dict[str, Any]:
+    """Wall time of a K=5, M=5, 500-epoch fit; extrapolated from 2 short iterations if quick."""
+    space = spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
+    if not quick:
+        cfg = BCNDConfig(device=str(device))
+        start, cpu_start = time.perf_counter(), time.process_time()
+        policy = BCND(cfg, space).fit(obs, acts)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        return {
+            "wall_s": wall,
+            "cpu_s": cpu,
+            "extrapolated": False,
+            "grad_steps": policy.total_grad_steps,
+        }
+    epochs = 4
+    cfg = BCNDConfig(n_iterations=2, epochs=epochs, device=str(device))
+    start, cpu_start = time.perf_counter(), time.process_time()
+    policy = BCND(cfg, space).fit(obs, acts)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    first, second = policy.training_stats
+    # Iteration 2 = reweighting + the same epochs as iteration 1; set-up is the remainder.
+    per_epoch = first.wall_s / epochs
+    reweight = max(0.0, second.wall_s - first.wall_s)
+    setup = max(0.0, wall - first.wall_s - second.wall_s)
+    estimate = PAPER_ITERS * PAPER_EPOCHS * per_epoch + (PAPER_ITERS - 1) * reweight + setup
+    return {
+        "wall_s": estimate,
+        # The same extrapolation, scaled by this short fit's CPU-time share of its wall time.
+        "cpu_s": estimate * cpu / wall,
+        "extrapolated": True,
+        "from_epochs": epochs,
+        "per_epoch_s": per_epoch,
+        "reweight_s": reweight,
+        "grad_steps": PAPER_ITERS * PAPER_EPOCHS * first.grad_steps // epochs,
+    }
+
+
+def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
+    """Measure everything in one process and print a table; returns the numbers."""
+    torch.set_num_threads(1)
+    logging.getLogger("imitation").setLevel(logging.WARNING)
+    dev = torch.device(device)
+    obs, acts = synthetic_hopper()
+    fps = flops_per_sample()
+
+    peak = matmul_peak(dev)
+    imitation = imitation_bc_throughput(obs, acts, 200 if quick else 1000, dev)
+    imitation_sps = imitation["samples_per_s"]
+    ours = bcnd_throughput(obs, acts, 4 if quick else 20, dev)
+    many = bcnd_throughput(obs, acts, 1 if quick else 5, dev, n_fits=4)
+    paper = paper_fit_time(obs, acts, dev, quick)
+    peak_after = matmul_peak(dev)
+
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    cuda_mb = torch.cuda.max_memory_allocated() / 2**20 if dev.type == "cuda" else None
+    result = {
+        "quick": quick,
+        "device": str(dev),
+        "threads": torch.get_num_threads(),
+        "matmul_peak_flops": max(peak, peak_after),
+        "matmul_peak_flops_start_end": (peak, peak_after),
+        "flops_per_member_sample": fps,
+        "imitation_bc_samples_per_s": imitation_sps,
+        "imitation_bc_cpu_samples_per_s": imitation["cpu_samples_per_s"],
+        "bcnd_member_samples_per_s": ours["member_samples_per_s"],
+        "bcnd_cpu_member_samples_per_s": ours["cpu_member_samples_per_s"],
+        "bcnd_per_member_samples_per_s": ours["per_member_samples_per_s"],
+        "bcnd_fit_many4_member_samples_per_s": many["member_samples_per_s"],
+        "bcnd_fit_many4_cpu_member_samples_per_s": many["cpu_member_samples_per_s"],
+        "ratio_total_vs_imitation": ours["member_samples_per_s"] / imitation_sps,
+        "ratio_total_vs_imitation_cpu_time": ours["cpu_member_samples_per_s"]
+        / imitation["cpu_samples_per_s"],
+        "ratio_per_member_vs_imitation": ours["per_member_samples_per_s"] / imitation_sps,
+        "ratio_fit_many4_vs_imitation": many["member_samples_per_s"] / imitation_sps,
+        "imitation_flops": imitation_sps * fps,
+        "bcnd_flops": ours["member_samples_per_s"] * fps,
+        "bcnd_fit_many4_flops": many["member_samples_per_s"] * fps,
+        "paper_fit": paper,
+        "peak_rss_mb": rss_mb,
+        "peak_cuda_mb": cuda_mb,
+    }
+    _print_table(result)
+    return result
+
+
+def _print_table(r: dict[str, Any]) -> None:
+    peak = r["matmul_peak_flops"]
+
+    def pct(flops: float) -> str:
+        return f"{flops / 1e9:7.1f} GFLOP/s ({100 * flops / peak:4.1f}% of peak)"
+
+    paper = r["paper_fit"]
+    how = (
+        f"extrapolated from a {paper['from_epochs']}-epoch, 2-iteration fit"
+        if paper["extrapolated"]
+        else "measured"
+    )
+
+    def rate(wall_key: str, cpu_key: str, unit: str) -> str:
+        return f"{r[wall_key]:12,.0f} {unit}  (CPU time: {r[cpu_key]:12,.0f})"
+
+    rows = [
+        ("device / threads", f"{r['device']} / {r['threads']}"),
+        ("fp32 matmul peak (1024^3)", f"{peak / 1e9:7.1f} GFLOP/s"),
+        (
+            "imitation bc.BC",
+            rate("imitation_bc_samples_per_s", "imitation_bc_cpu_samples_per_s", "samples/s"),
+        ),
+        (
+            "BCND K=5, total",
+            rate("bcnd_member_samples_per_s", "bcnd_cpu_member_samples_per_s", "member-samples/s"),
+        ),
+        ("BCND K=5, per member", f"{r['bcnd_per_member_samples_per_s']:12,.0f} samples/s"),
+        (
+            "BCND 4 fits x K=5 batched",
+            rate(
+                "bcnd_fit_many4_member_samples_per_s",
+                "bcnd_fit_many4_cpu_member_samples_per_s",
+                "member-samples/s",
+            ),
+        ),
+        ("ratio total / imitation", f"{r['ratio_total_vs_imitation']:7.1f}x"),
+        ("  same, over CPU time", f"{r['ratio_total_vs_imitation_cpu_time']:7.1f}x"),
+        ("ratio per member / imitation", f"{r['ratio_per_member_vs_imitation']:7.1f}x"),
+        ("ratio 4 fits / imitation", f"{r['ratio_fit_many4_vs_imitation']:7.1f}x"),
+        ("imitation FLOP/s", pct(r["imitation_flops"])),
+        ("BCND FLOP/s", pct(r["bcnd_flops"])),
+        ("BCND 4 fits FLOP/s", pct(r["bcnd_fit_many4_flops"])),
+        ("paper-scale fit (125M m-s)", f"{paper['wall_s']:7.1f} s wall ({how})"),
+        ("  same, CPU time", f"{paper['cpu_s']:7.1f} s"),
+        ("peak RSS", f"{r['peak_rss_mb']:7.0f} MB"),
+    ]
+    if r["peak_cuda_mb"] is not None:
+        rows.append(("peak CUDA allocated", f"{r['peak_cuda_mb']:7.0f} MB"))
+    width = max(len(k) for k, _ in rows)
+    print(f"BCND throughput ({'quick' if r['quick'] else 'full'} run)")
+    for key, value in rows:
+        print(f"  {key:<{width}}  {value}")
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def main() -> None:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short runs, extrapolated fit")
+    parser.add_argument("--device", default="cpu")
+    args = parser.parse_args()
+    run(quick=args.quick, device=args.device)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""Throughput of dataset building and evaluation against the raw environment step rate.
+
+``bench perf data`` builds a fresh dataset (not cached) and reports pairs/s next to the
+rate of stepping one environment with pre-sampled random actions and no policy, measured in
+the same run; ``bench perf eval`` does the same for seeded evaluation of the expert.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+
+from bench.rollout import raw_step_rate
+from bench.tasks import get_task
+
+
+def run(task: str = "Hopper-v4", pairs: int = 50_000, n_envs: int = 16) -> dict:
+    """Build ``pairs`` pairs into a throwaway store; print and return the two rates."""
+    import os
+
+    from bench import datasets
+
+    t = get_task(task)
+    raw_before = raw_step_rate(t, steps=10_000)
+    tmp = tempfile.mkdtemp(prefix="perf-store-")
+    old = os.environ.get("NOISYIL_DATASETS")
+    os.environ["NOISYIL_DATASETS"] = tmp
+    try:
+        ds = datasets.build(datasets.DatasetSpec(task, "uniform", 0.3, pairs, seed=12345),
+                            n_envs=n_envs)
+    finally:
+        if old is None:
+            os.environ.pop("NOISYIL_DATASETS", None)
+        else:
+            os.environ["NOISYIL_DATASETS"] = old
+        shutil.rmtree(tmp, ignore_errors=True)
+    raw_after = raw_step_rate(t, steps=10_000)
+    raw = (raw_before + raw_after) / 2
+    build_rate = ds.meta["pairs_per_second"]
+    out = {"task": task, "pairs": pairs, "n_envs": n_envs, "raw_steps_per_s": round(raw),
+           "build_pairs_per_s": round(build_rate), "ratio": round(build_rate / raw, 3)}
+    print(f"{task}: raw env {raw:,.0f} steps/s (random actions, 1 env, no policy) | "
+          f"dataset build {build_rate:,.0f} pairs/s (PPO expert + noise, {n_envs} envs) | "
+          f"ratio {build_rate / raw:.2f}")
+    return out
+
+
+def run_eval(task: str = "Hopper-v4", episodes: int = 32, n_envs: int = 16) -> dict:
+    """Seeded evaluation of the shipped expert vs the raw step rate."""
+    from bench.evaluation import evaluate
+    from bench.experts import load_expert
+
+    t = get_task(task)
+    expert = load_expert(t)
+    raw = raw_step_rate(t, steps=10_000)
+    res = evaluate(t, expert.sample, episodes, n_envs=n_envs)
+    rate = res.steps_per_second
+    print(f"{task}: raw env {raw:,.0f} steps/s | evaluation {rate:,.0f} steps/s "
+          f"({episodes} episodes, {n_envs} envs, batched expert inference) | "
+          f"ratio {rate / raw:.2f}")
+    return {"task": task, "raw_steps_per_s": round(raw), "eval_steps_per_s": round(rate),
+            "ratio": round(rate / raw, 3)}

@@ -1,0 +1,277 @@
+"""Harness: registry, suites, information access, runner, resume, executors, bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import pytest
+
+from bench import runner
+from bench.access import confidence_labels, episode_ranking, method_input
+from bench.methods import (
+    METHODS,
+    FitResult,
+    Info,
+    InformationNotGranted,
+    Method,
+    MethodConfig,
+    load_methods,
+    register_method,
+)
+from bench.records import read_records
+from bench.registry import DuplicateNameError, Registry, UnknownNameError
+from bench.suites import PROFILES, SUITES, Suite, Variant
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _args(**kw) -> argparse.Namespace:
+    base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
+                filter=None, results=None, dry_run=False, no_report=True)
+    base.update(kw)
+    return argparse.Namespace(**base)
+
+
+def _cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=REPO, env=os.environ.copy())
+
+
+def test_registry_refuses_duplicates_and_names_known():
+    reg: Registry[int] = Registry("widget")
+    reg.register("a", 1)
+    with pytest.raises(DuplicateNameError):
+        reg.register("a", 2)
+    with pytest.raises(UnknownNameError, match="known: a"):
+        reg.spec("b")
+    reg.register("lazy", "bench.suites:PROFILES")
+    assert reg.spec("lazy") is PROFILES
+
+
+@pytest.mark.parametrize("suite", sorted(SUITES))
+@pytest.mark.parametrize("profile", ["paper", "quick", "smoke"])
+def test_every_suite_resolves(suite, profile):
+    s = SUITES.spec(suite)
+    cells = s.cells(PROFILES.spec(profile))
+    seeds = s.seeds if (s.seeds and profile == "paper") else PROFILES.spec(profile).seeds
+    cap = PROFILES.spec(profile).max_pairs
+    sizes = {min(n, cap) if cap else n for n in s.n_pairs}
+    expected = len(s.variants) * len(s.tasks) * len(s.noises) * len(s.eps) * len(sizes) * seeds
+    assert len(cells) == expected
+    assert len({c.cell_id for c in cells}) == len(cells)  # ids are unique
+
+
+def test_paper_suite_shapes():
+    fig2 = SUITES.spec("fig2").cells(PROFILES.spec("paper"))
+    assert {c.noise for c in fig2} == {"uniform", "gaussian", "zero"}
+    assert sorted({c.eps for c in fig2}) == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
+    assert {c.n_pairs for c in fig2} == {50_000} and {c.seed for c in fig2} == set(range(5))
+    t1 = SUITES.spec("table1").cells(PROFILES.spec("paper"))
+    assert {c.label for c in t1} == {"IC-GAIL", "2IWIL", "T-REX", "GAIL", "DRIL", "BCND"}
+    assert all(c.eps is None for c in t1)
+    t2 = SUITES.spec("table2").cells(PROFILES.spec("paper"))
+    assert {c.seed for c in t2} == {0, 1, 2}
+
+
+def test_list_methods_prints_descriptions():
+    out = _cli("list", "methods")
+    assert out.returncode == 0
+    for name in ("bc-single", "bc-ensemble", "bcnd"):
+        assert name in out.stdout
+    assert "needs pairs" in out.stdout
+
+
+class SpyConfig(MethodConfig):
+    pass
+
+
+SEEN: dict = {}
+
+
+def _spy_class(name: str, needs: frozenset[str]):
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Cfg(MethodConfig):
+        scale: float = 0.0
+
+    class Spy(Method):
+        description = "records what it was given"
+        Config: ClassVar[type] = Cfg
+
+        def fit(self, data):
+            seen = {}
+            for attr in ("observations", "rewards", "noise_flags", "confidence", "ranking"):
+                try:
+                    getattr(data, attr)
+                    seen[attr] = True
+                except InformationNotGranted:
+                    seen[attr] = False
+            SEEN[name] = seen
+            n_act = data.action_space.n
+
+            class Constant:
+                def act(self, obs, deterministic=True, rng=None):
+                    return np.zeros(len(obs), dtype=np.int64) % n_act
+
+            return FitResult(Constant(), grad_steps=0)
+
+    Spy.name = name
+    Spy.needs = needs
+    return Spy
+
+
+@pytest.fixture(scope="module")
+def spy_suite():
+    load_methods()
+    pairs = register_method(_spy_class("spy-pairs", frozenset({Info.PAIRS})))
+    rewards = register_method(_spy_class("spy-rewards",
+                                         frozenset({Info.PAIRS, Info.REWARDS, Info.CONFIDENCE})))
+    suite = Suite("test-spy", "spies", (Variant("spy-pairs", "SpyPairs"),
+                                        Variant("spy-rewards", "SpyRewards")),
+                  ("CartPole-v1",), eps=(0.2,), n_pairs=(300,), default_profile="smoke")
+    SUITES.register(suite.name, suite)
+    yield suite
+    SUITES.unregister(suite.name)
+    METHODS.unregister(pairs.name)
+    METHODS.unregister(rewards.name)
+
+
+def test_methods_get_only_what_they_declare(spy_suite, tmp_path):
+    runner.main(_args(suite="test-spy", results=str(tmp_path)))
+    assert SEEN["spy-pairs"] == {"observations": True, "rewards": False, "noise_flags": False,
+                                 "confidence": False, "ranking": False}
+    assert SEEN["spy-rewards"] == {"observations": True, "rewards": True, "noise_flags": False,
+                                   "confidence": True, "ranking": False}
+    recs = {r.method: r for r in read_records(tmp_path)}
+    assert recs["spy-pairs"].given == ["pairs"]
+    assert recs["spy-rewards"].given == ["confidence", "pairs", "rewards"]
+    rec = recs["spy-pairs"]
+    assert rec.status == "ok" and len(rec.returns) == PROFILES.spec("smoke").eval_episodes
+    assert rec.dataset["checksum"] and rec.config == {"scale": 0.0}
+    assert rec.versions["gymnasium"] == "0.29.1"
+
+
+def test_annotations_from_dataset(cartpole_ds):
+    from bench.datasets import TABLE1_EPS, DatasetSpec, build
+
+    pooled = build(DatasetSpec("CartPole-v1", "uniform", n_pairs=40, seed=3,
+                               eps_levels=TABLE1_EPS))
+    conf, labelled = confidence_labels(pooled, 0.5, np.random.default_rng(0))
+    assert 0.35 < labelled.mean() < 0.65
+    np.testing.assert_array_equal(conf[labelled], (pooled.eps[labelled] == 0).astype(float))
+    assert np.isnan(conf[~labelled]).all()
+    ranks = episode_ranking(pooled)
+    eps_ep = pooled.eps[pooled.episode_starts]
+    for i in range(len(ranks)):
+        for j in range(len(ranks)):
+            if eps_ep[i] < eps_ep[j]:
+                assert ranks[i] < ranks[j]
+    inp = method_input(cartpole_ds, frozenset({Info.PAIRS}), seed=0)
+    with pytest.raises(InformationNotGranted, match="rewards"):
+        _ = inp.rewards
+    with pytest.raises(InformationNotGranted):
+        inp.make_env()
+
+
+def test_smoke_suite_end_to_end_and_resume(tmp_path):
+    t0 = time.time()
+    runner.main(_args(results=str(tmp_path), no_report=False))
+    recs = read_records(tmp_path)
+    assert len(recs) == 3 and all(r.status == "ok" for r in recs)
+    assert {r.label for r in recs} == {"BC-Single", "BC-Ensemble", "BCND"}
+    bcnd = next(r for r in recs if r.method == "bcnd")
+    assert bcnd.compute["grad_steps"] > 0 and bcnd.config["n_iterations"] == 5
+    assert bcnd.config["epochs"] == PROFILES.spec("smoke").epochs
+    assert (tmp_path / "report").exists()
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "records").glob("*.json")}
+    runner.main(_args(results=str(tmp_path)))  # everything done: nothing recomputed
+    assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "records").glob("*.json")} == mtimes
+    assert time.time() - t0 < 600
+
+
+def test_kill_minus_nine_then_resume(tmp_path):
+    """A run killed with SIGKILL after its first record resumes without loss or duplicates."""
+    cmd = [sys.executable, "-m", "bench.cli", "run", "--suite", "smoke", "--no-report",
+           "--results", str(tmp_path), "--profile", "smoke"]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((tmp_path / "records").glob("*.json")):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = {p.name for p in (tmp_path / "records").glob("*.json")}
+    assert 1 <= len(before) <= 3
+    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert f"{len(before)} already done" in out.stdout
+    after = sorted(p.name for p in (tmp_path / "records").glob("*.json"))
+    assert len(after) == 3 and before <= set(after)
+    ids = [json.loads((tmp_path / "records" / n).read_text())["cell_id"] for n in after]
+    assert len(set(ids)) == 3
+
+
+def test_failing_cell_is_recorded_and_suite_goes_on(tmp_path, monkeypatch):
+    from bench import cellwork
+
+    real = cellwork.make_method
+
+    def flaky(cell, profile):
+        if cell.method == "bc-ensemble":
+            raise RuntimeError("synthetic failure")
+        return real(cell, profile)
+
+    monkeypatch.setattr(cellwork, "make_method", flaky)
+    runner.main(_args(results=str(tmp_path)))
+    recs = {r.method: r for r in read_records(tmp_path)}
+    assert recs["bc-ensemble"].status == "failed"
+    assert "synthetic failure" in recs["bc-ensemble"].error["traceback"]
+    assert recs["bcnd"].status == "ok" and recs["bc-single"].status == "ok"
+
+
+@pytest.mark.ray
+def test_smoke_suite_on_local_ray(tmp_path):
+    pytest.importorskip("ray")
+    runner.main(_args(results=str(tmp_path), executor="ray", jobs=2))
+    recs = read_records(tmp_path)
+    assert len(recs) == 3 and all(r.status == "ok" for r in recs), [r.error for r in recs]
+
+
+def test_dry_run_lists_cells_and_estimate():
+    out = _cli("run", "--suite", "fig2", "--dry-run")
+    assert out.returncode == 0, out.stderr
+    assert "suite fig2, profile paper: 1080 cells" in out.stdout
+    assert "estimate:" in out.stdout
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["run", "--suite", "nope"], "unknown suite"),
+    (["run", "--suite", "smoke", "--profile", "huge"], "unknown profile"),
+    (["run", "--suite", "smoke", "--filter", "task=Ant-v4"], "matches none"),
+    (["run", "--suite", "smoke", "--filter", "colour=red"], "unknown filter key"),
+    (["run", "--suite", "table1"], "not registered"),
+    (["run", "--suite", "smoke", "--results", "/proc/forbidden"], "not writable"),
+])
+def test_run_bad_input(args, needle):
+    out = _cli(*args)
+    assert out.returncode == 2, out.stdout + out.stderr
+    errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and needle in errors[0], out.stderr
+
+
+def test_corrupted_record_is_named(tmp_path):
+    rec_dir = tmp_path / "records"
+    rec_dir.mkdir()
+    (rec_dir / "broken.json").write_text("{not json")
+    out = _cli("run", "--suite", "smoke", "--results", str(tmp_path))
+    assert out.returncode == 2
+    assert "broken.json" in out.stderr and "corrupted" in out.stderr

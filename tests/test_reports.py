@@ -1,0 +1,328 @@
+"""Tests of the reports package on a fixed, hand-computable set of result records."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import trim_mean
+
+from bench.records import RecordError, ResultRecord, write_record
+from reports import aggregate, paper, tables, write_report
+from reports.cli import main as cli_main
+from reports.cli import resolve_results
+from reports.report import ReportError, build_report
+
+REPS = 60  # bootstrap replications in tests (the default is 2000)
+LABELS = {"BC-Single": ("bc", 0.2), "BC-Ensemble": ("bc_ensemble", 0.35), "BCND": ("bcnd", 0.5)}
+TASKS = {"Hopper-v4": 0.0, "Walker2d-v4": 0.1}
+EPS = (0.1, 0.3)
+#: Seed offsets with mean 0 and population std exactly 0.1: sqrt(2 d^2 / 3) = 0.1.
+D = 0.1 * math.sqrt(1.5)
+OFFSETS = {0: -D, 1: 0.0, 2: D}
+
+
+def make_record(*, suite: str, label: str, task: str, seed: int, score: float,
+                eps: float | None = 0.1, kind: str = "imitation", method: str | None = None,
+                noise: str = "uniform", n_pairs: int = 5000, status: str = "ok",
+                given: tuple[str, ...] = ("pairs",), error: dict | None = None,
+                demonstrator: float | None = None) -> ResultRecord:
+    """A record whose two evaluation episodes average to ``score``."""
+    cell_id = f"{suite}-{label}-{task}-{noise}-{eps}-{n_pairs}-{seed}".replace("(", "_").replace(
+        ")", "_").replace(",", "_").replace("=", "_")
+    episodes = [score - 0.05, score + 0.05] if status == "ok" else []
+    return ResultRecord(
+        cell_id=cell_id, suite=suite, profile="test", method=method or label.lower(),
+        label=label, kind=kind, task=task, noise=noise, eps=eps, n_pairs=n_pairs, seed=seed,
+        status=status, given=list(given), returns=[100 * e for e in episodes],
+        normalized=episodes,
+        dataset={"id": f"{task}-{noise}-{eps}-{n_pairs}-{seed}", "checksum": "x",
+                 "demonstrator_return": 0.0, "demonstrator_normalized": demonstrator},
+        compute={"wall_s": 10.0, "fit_wall_s": 8.0, "eval_wall_s": 2.0, "env_steps": 0,
+                 "grad_steps": 1000, "eval_env_steps": 2000, "batched_fits": 1},
+        created=f"2024-01-01T00:00:{seed:02d}", git_commit="abc123", error=error)
+
+
+def fig2_score(label: str, task: str, eps: float, seed: int) -> float:
+    return LABELS[label][1] + TASKS[task] - (eps - 0.1) + OFFSETS[seed]
+
+
+@pytest.fixture(scope="module")
+def fig2_dir(tmp_path_factory: pytest.TempPathFactory):
+    """2 tasks x 3 labels x 2 eps x 3 seeds, one reference cell and one failed cell."""
+    root = tmp_path_factory.mktemp("fig2")
+    records = root / "records"
+    for label, (method, _) in LABELS.items():
+        for task in TASKS:
+            for eps in EPS:
+                for seed in OFFSETS:
+                    write_record(make_record(
+                        suite="fig2", label=label, method=method, task=task, eps=eps, seed=seed,
+                        score=fig2_score(label, task, eps, seed),
+                        demonstrator=0.8 - eps), records)
+    write_record(make_record(suite="fig2", label="BC-Clean", kind="reference", task="Hopper-v4",
+                             seed=0, score=0.9, given=("clean pairs",)), records)
+    write_record(make_record(
+        suite="fig2", label="BCND", method="bcnd", task="Walker2d-v4", eps=0.3, seed=3,
+        score=0.0, status="failed",
+        error={"type": "RuntimeError", "message": "CUDA out of memory\nsecond line",
+               "traceback": "Traceback ..."}), records)
+    return root
+
+
+@pytest.fixture(scope="module")
+def fig2_report(fig2_dir, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("fig2_report")
+    path = write_report(fig2_dir, formats=("md", "latex", "csv"), out_dir=out, reps=REPS)
+    return path, out
+
+
+@pytest.fixture(scope="module")
+def table1_dir(tmp_path_factory: pytest.TempPathFactory):
+    """Pooled (eps None) Table 1 records: BCND and GAIL on Hopper, a TD3+BC reference."""
+    root = tmp_path_factory.mktemp("table1")
+    for seed, score in enumerate((1.0, 1.02)):
+        write_record(make_record(suite="table1", label="BCND", task="Hopper-v4", eps=None,
+                                 seed=seed, score=score, n_pairs=10000), root / "records")
+        write_record(make_record(suite="table1", label="GAIL", task="Hopper-v4", eps=None,
+                                 seed=seed, score=0.1 + 0.1 * seed, n_pairs=10000,
+                                 given=("pairs", "env")), root / "records")
+    write_record(make_record(suite="table1", label="TD3+BC", kind="reference", task="Hopper-v4",
+                             eps=None, seed=0, score=0.7, n_pairs=10000,
+                             given=("pairs", "rewards")), root / "records")
+    return root
+
+
+def test_cells_and_aggregate_match_hand_computation(fig2_dir) -> None:
+    report = build_report(fig2_dir, reps=REPS)
+    agg = report.agg
+    assert set(agg["suite"]) == {"fig2"}
+    # 3 labels x 2 tasks x 2 eps settings, plus the reference.
+    assert len(agg) == 13
+    row = agg[(agg["label"] == "BCND") & (agg["task"] == "Hopper-v4") & (agg["eps"] == 0.1)]
+    assert len(row) == 1
+    row = row.iloc[0]
+    assert row["mean"] == pytest.approx(0.5, abs=1e-12)
+    assert row["std"] == pytest.approx(0.1, abs=1e-12)  # population std (ddof=0)
+    assert row["n"] == 3 and row["seeds"] == "0,1,2"
+    assert row["demonstrator_mean"] == pytest.approx(0.7)
+    assert row["demonstrator_n"] == 3
+    for _, r in agg[agg["kind"] == "imitation"].iterrows():
+        scores = [fig2_score(r["label"], r["task"], r["eps"], s) for s in OFFSETS]
+        assert r["mean"] == pytest.approx(np.mean(scores), abs=1e-12)
+        assert r["std"] == pytest.approx(np.std(scores, ddof=0), abs=1e-12)
+        assert r["n"] == 3  # the failed seed 3 is not counted
+    assert math.isnan(row["paper_mean"])  # no paper numbers for Figure 2
+    failed = report.failed
+    assert len(failed) == 1 and failed.iloc[0]["error"] == "RuntimeError: CUDA out of memory"
+
+
+def test_iqm_intervals_contain_point_and_are_reproducible(fig2_dir) -> None:
+    cells = build_report(fig2_dir, reps=REPS).cells
+    state = np.random.get_state()
+    first = aggregate.iqm_table(cells, reps=REPS, seed=3)
+    assert np.array_equal(np.random.get_state()[1], state[1])  # caller's RNG untouched
+    again = aggregate.iqm_table(cells, reps=REPS, seed=3)
+    pd.testing.assert_frame_equal(first, again)
+    assert ((first["ci_low"] <= first["iqm"] + 1e-12)
+            & (first["iqm"] <= first["ci_high"] + 1e-12)).all()
+    bcnd = first[first["label"] == "BCND"].set_index("task")
+    assert set(bcnd.index) == {"Hopper-v4", "Walker2d-v4", aggregate.ALL_TASKS}
+    assert bcnd.loc["Hopper-v4", "problems"] == 2 and bcnd.loc["Hopper-v4", "runs"] == 3
+    assert bcnd.loc[aggregate.ALL_TASKS, "problems"] == 4
+    # IQM of Hopper's 3x2 matrix: trimmed mean of the 6 scores (25% cut each side).
+    hopper = np.array([[fig2_score("BCND", "Hopper-v4", e, s) for e in EPS] for s in OFFSETS])
+    expected = trim_mean(hopper, 0.25, axis=None)
+    assert bcnd.loc["Hopper-v4", "iqm"] == pytest.approx(expected)
+    # The reference has a single run: a degenerate interval, flagged.
+    ref = first[first["label"] == "BC-Clean"].iloc[0]
+    assert ref["runs"] == 1 and ref["ci_low"] == ref["ci_high"] == ref["iqm"]
+    assert "degenerate" in ref["note"]
+
+
+def test_markdown_report(fig2_report) -> None:
+    path, out = fig2_report
+    assert path == out / "report.md"
+    text = path.read_text()
+    assert "0.500 ± 0.100" in text
+    assert "population std (ddof=0)" in text
+    header = next(line for line in text.splitlines() if line.startswith("| task | noise"))
+    assert header.endswith("| BC-Single | BC-Ensemble | BCND | noisy demonstrator |")
+    assert "| Hopper-v4 | uniform | 0.1 | 5,000 | 0.200 ± 0.100 | 0.350 ± 0.100 | " \
+        "0.500 ± 0.100 | 0.700 ± 0.000 |" in text
+    main, refs = text.split("### References", 1)
+    assert "BC-Clean" not in main.split("### Information")[0]  # references kept apart
+    assert "0.900" in refs.split("###")[0] and "clean pairs" in refs
+    assert "IQM [95% CI]" in text
+    assert "### Failed cells (1)" in text
+    failed_id = "fig2-BCND-Walker2d-v4-uniform-0.3-5000-3"
+    assert failed_id in text and "RuntimeError: CUDA out of memory" in text
+    assert "second line" not in text
+    assert "![" in text and "figures/fig2_score_vs_eps.png" in text
+    assert "figures/fig2_score_vs_eps.pdf" in text
+
+
+def test_figures_written(fig2_report) -> None:
+    _, out = fig2_report
+    for suffix in ("png", "pdf"):
+        f = out / "figures" / f"fig2_score_vs_eps.{suffix}"
+        assert f.is_file() and f.stat().st_size > 1000
+    assert (out / "figures" / "fig2_score_vs_eps.png").read_bytes()[:4] == b"\x89PNG"
+    # One pair count only: no score-vs-pairs figure; curves exist, so no bars either.
+    assert not (out / "figures" / "fig2_score_vs_pairs.png").exists()
+    assert not list(out.glob("**/.*tmp"))  # atomic writes leave no temp files
+
+
+def test_latex_and_csv(fig2_report) -> None:
+    _, out = fig2_report
+    tex = (out / "report.tex").read_text()
+    assert "\\toprule" in tex and "\\midrule" in tex and "\\bottomrule" in tex
+    assert "\\usepackage{booktabs}" in tex and "0.500 $\\pm$ 0.100" in tex
+    assert "±" not in tex and "—" not in tex
+    assert "\\includegraphics[width=\\linewidth]{figures/fig2_score_vs_eps.pdf}" in tex
+    csv = pd.read_csv(out / "report.csv")
+    assert len(csv) == 13 and {"mean", "std", "n", "paper_mean", "diff"} <= set(csv.columns)
+    row = csv[(csv["label"] == "BCND") & (csv["task"] == "Hopper-v4") & (csv["eps"] == 0.1)]
+    assert row["mean"].iloc[0] == pytest.approx(0.5) and row["std"].iloc[0] == pytest.approx(0.1)
+    assert (out / "iqm.csv").is_file()
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
+def test_latex_compiles(fig2_report, tmp_path) -> None:
+    _, out = fig2_report
+    shutil.copytree(out, tmp_path / "r")
+    run = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error",
+                          "report.tex"], cwd=tmp_path / "r", capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stdout[-2000:]
+
+
+def test_table1_layout(table1_dir, tmp_path) -> None:
+    report = build_report(table1_dir, reps=REPS)
+    table = tables.main_table(report.agg, "table1")
+    frame = table.frame
+    assert list(frame.index) == ["Ant-v4", "HalfCheetah-v4", "Hopper-v4"]
+    methods = list(dict.fromkeys(c[0] for c in frame.columns))
+    assert methods == ["IC-GAIL", "2IWIL", "T-REX", "GAIL", "DRIL", "BCND"]
+    assert list(frame.columns[-3:]) == [("BCND", "ours"), ("BCND", "paper"), ("BCND", "diff")]
+    assert frame.loc["Hopper-v4", ("BCND", "ours")] == "1.010 ± 0.010"
+    assert frame.loc["Hopper-v4", ("BCND", "paper")] == "1.003 ± 0.045"
+    assert frame.loc["Hopper-v4", ("BCND", "diff")] == "+0.007"
+    assert frame.loc["Hopper-v4", ("GAIL", "diff")] == "+0.150"  # 0.150 - 0.000
+    assert frame.loc["Ant-v4", ("BCND", "ours")] == tables.MISSING
+    assert frame.loc["Ant-v4", ("BCND", "paper")] == "1.055 ± 0.053"
+    assert "TD3+BC" not in methods
+    refs = tables.references_table(report.agg, "table1")
+    assert refs is not None and refs.frame.loc["Hopper-v4", "TD3+BC"] == "0.700"
+    assert any("TD3+BC (reference): pairs, rewards" in n for n in refs.notes)
+    path = write_report(table1_dir, out_dir=tmp_path / "out", reps=REPS)
+    text = path.read_text()
+    assert "| BCND ours | BCND paper | BCND diff |" in text
+    assert "1.003 ± 0.045" in text and "+0.007" in text
+    # Pooled data has no eps axis: bars instead of curves.
+    assert (tmp_path / "out" / "figures" / "table1_bars.pdf").is_file()
+    assert not (tmp_path / "out" / "figures" / "table1_score_vs_eps.png").exists()
+
+
+def test_table2_layout_and_single_run(tmp_path) -> None:
+    scores = {"Ant-v4": 0.15, "HalfCheetah-v4": 0.30, "Hopper-v4": 0.25, "Walker2d-v4": 0.10}
+    for task, score in scores.items():
+        write_record(make_record(suite="table2", label="BC-Single", task=task, seed=0,
+                                 score=score, eps=0.2, n_pairs=50000), tmp_path / "r")
+    report = build_report(tmp_path / "r", reps=REPS)
+    frame = tables.main_table(report.agg, "table2").frame
+    assert list(frame.index)[:2] == ["BC-Single", "BC-Ensemble(K=5)"]
+    assert list(frame.index)[-1] == "BCND(K=5,K_old=5)"
+    assert frame.loc["BC-Single", ("Ant-v4", "ours")] == "0.150"  # one seed
+    assert frame.loc["BC-Single", ("Ant-v4", "paper")] == "0.149 ± 0.001"
+    assert frame.loc["BC-Single", ("Ant-v4", "diff")] == "+0.001"
+    mean = np.mean(list(scores.values()))
+    std = np.std(list(scores.values()), ddof=1)
+    assert frame.loc["BC-Single", ("Average", "ours")] == f"{mean:.3f} ± {std:.3f}"
+    assert frame.loc["BC-Single", ("Average", "paper")] == "0.196 ± 0.105"
+    assert frame.loc["BC-Single", ("Average", "diff")] == f"{mean - 0.196:+.3f}"
+    assert frame.loc["BCND(K=5,K_old=5)", ("Ant-v4", "paper")] == "0.995 ± 0.053"
+    iqm = tables.iqm_grid(report.iqm, "table2")
+    assert "†" in iqm.frame.loc["BC-Single", "Ant-v4"]
+    assert any("1 run: degenerate CI" in n for n in iqm.notes)
+    path = write_report(tmp_path / "r", formats=("latex",), reps=REPS)
+    assert path == tmp_path / "r" / "report" / "report.tex"
+    assert (tmp_path / "r" / "report" / "figures" / "table2_bars.png").is_file()
+
+
+def test_pairs_figure(tmp_path) -> None:
+    for n_pairs in (5000, 50000):
+        for seed in (0, 1):
+            write_record(make_record(suite="fig2d", label="BCND", task="Hopper-v4", eps=0.3,
+                                     seed=seed, score=0.5 + n_pairs / 1e5, n_pairs=n_pairs,
+                                     demonstrator=0.4), tmp_path / "r")
+    path = write_report(tmp_path / "r", reps=REPS)
+    assert (path.parent / "figures" / "fig2d_score_vs_pairs.pdf").is_file()
+    assert not (path.parent / "figures" / "fig2d_score_vs_eps.pdf").exists()
+    assert "0.550 ± 0.000" in path.read_text()
+
+
+def test_no_figures_option(fig2_dir, tmp_path) -> None:
+    path = write_report(fig2_dir, out_dir=tmp_path, figures=False, reps=REPS)
+    assert not (tmp_path / "figures").exists() and "![" not in path.read_text()
+
+
+def test_corrupted_record_names_the_file(fig2_dir, tmp_path) -> None:
+    shutil.copytree(fig2_dir / "records", tmp_path / "records")
+    bad = tmp_path / "records" / "broken.json"
+    bad.write_text('{"schema": "noisyil.result/1", "cell_id": ')
+    with pytest.raises(RecordError, match="broken.json"):
+        write_report(tmp_path, reps=REPS)
+
+
+def test_errors_are_one_line(tmp_path) -> None:
+    with pytest.raises(RecordError, match="run a suite first"):
+        write_report(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ReportError, match="no result records"):
+        write_report(tmp_path / "empty")
+    write_record(make_record(suite="smoke", label="BCND", task="Hopper-v4", seed=0, score=0.0,
+                             status="failed", error={"type": "ValueError", "message": "bad"}),
+                 tmp_path / "failed")
+    with pytest.raises(ReportError, match="ValueError: bad.*bench run --suite smoke") as exc:
+        write_report(tmp_path / "failed")
+    assert "\n" not in str(exc.value)
+    write_record(make_record(suite="smoke", label="BCND", task="Hopper-v4", seed=0, score=0.5),
+                 tmp_path / "ok")
+    with pytest.raises(ReportError, match="unknown report format 'html'"):
+        write_report(tmp_path / "ok", formats=("html",))
+
+
+def test_cli(fig2_dir, tmp_path, monkeypatch, capsys) -> None:
+    args = argparse.Namespace(results=str(fig2_dir), format="csv", out=str(tmp_path / "o"),
+                              no_figures=True, reps=REPS)
+    path = cli_main(args)
+    assert capsys.readouterr().out.strip() == str(path) == str(tmp_path / "o" / "report.csv")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ReportError, match="no results/ folder"):
+        resolve_results(None)
+    (tmp_path / "results" / "fig2").mkdir(parents=True)
+    shutil.copytree(fig2_dir / "records", tmp_path / "results" / "fig2" / "records")
+    assert resolve_results(None).resolve() == (tmp_path / "results" / "fig2").resolve()
+    (tmp_path / "results" / "table1" / "records").mkdir(parents=True)
+    with pytest.raises(ReportError, match="several suites"):
+        resolve_results(None)
+
+
+def test_paper_transcription() -> None:
+    assert paper.TABLE1[("BCND", "Hopper-v4")] == (1.003, 0.045)
+    assert paper.paper_value("table1", "2IWIL", "Ant-v2") == (1.042, 0.021)
+    assert paper.our_task("Walker2d-v2") == "Walker2d-v4" and paper.our_task("X-v1") == "X-v1"
+    assert len(paper.TABLE1) == 18 and len(paper.TABLE2) == 30
+    # The paper's Average column is the mean ± ddof=1 std of the four task means (its
+    # BCND(K=5,K_old=1) mean is 0.004 off; everything else matches to rounding).
+    for label in paper.TABLE2_ROWS:
+        means = [paper.TABLE2[(label, t)][0] for t in paper.TABLE2_TASKS]
+        avg, std = paper.TABLE2[(label, "Average")]
+        assert np.mean(means) == pytest.approx(avg, abs=0.005)
+        assert np.std(means, ddof=1) == pytest.approx(std, abs=0.004)
