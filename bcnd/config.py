@@ -29,6 +29,7 @@ class BCNDConfig:
             the previous ensemble's mixture density.
         n_old_members: K_old, how many of the previous iteration's members (the first K_old)
             form the old policy pi_old used as R(s,a). ``None`` means K (the paper's default).
+            K_old may exceed K (Table 2); see :attr:`n_trained` for how that is read.
         hidden_sizes: widths of the hidden layers (paper: two layers of 100 units).
         activation: hidden non-linearity, ``"tanh"`` (paper) or ``"relu"``.
         init_log_std: initial value of each Box member's trainable, state-independent log
@@ -46,7 +47,8 @@ class BCNDConfig:
             * ``"eta"`` (default): per-state normalisation w(s,a) = pi_old(a|s) * eta(s) with
               eta(s) = K_old / sum_k pi_old^k(mu_old^k(s)|s), i.e. the mixture density relative
               to the old members' densities at their own modes (Discrete: the probability of
-              each member's argmax action).
+              each member's argmax action). Since no member's density exceeds its density at
+              its own mode, these weights lie in [0, 1], 1 meaning every old member's mode.
             * ``"none"``: w = pi_old(a|s), the raw mixture density.
             * ``"batch_mean"``: w = pi_old(a|s) divided by its minibatch mean.
             * ``"eta_lr"``: the literal reading of A.5: w = pi_old(a|s) and Adam's learning rate
@@ -92,11 +94,6 @@ class BCNDConfig:
         _check_int("n_iterations", self.n_iterations, 1)
         if self.n_old_members is not None:
             _check_int("n_old_members", self.n_old_members, 1)
-            if self.n_old_members > self.n_members:
-                raise ValueError(
-                    f"n_old_members ({self.n_old_members}) must not exceed "
-                    f"n_members ({self.n_members})"
-                )
         for width in self.hidden_sizes:
             _check_int("hidden_sizes entries", width, 1)
         _check_choice("activation", self.activation, ACTIVATIONS)
@@ -128,6 +125,17 @@ class BCNDConfig:
     def k_old(self) -> int:
         """K_old resolved: ``n_old_members``, or K when it is ``None``."""
         return self.n_members if self.n_old_members is None else self.n_old_members
+
+    @property
+    def n_trained(self) -> int:
+        """Members trained per iteration: max(K, K_old).
+
+        Table 2 has K_old > K (K=1, K_old=5), so an iteration must produce K_old members for
+        the next iteration's pi_old while the learner is K of them. Our reading: every
+        iteration trains max(K, K_old) members on that many disjoint splits; pi_old mixes the
+        first K_old and the returned policy is the first K of the last iteration.
+        """
+        return max(self.n_members, self.k_old)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (tuples become lists); inverse of :meth:`from_dict`."""

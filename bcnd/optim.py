@@ -48,7 +48,7 @@ class StackedAdam:
         self.exp_avg = torch.zeros_like(params)
         self.exp_avg_sq = torch.zeros_like(params)
         self._fused_step = torch.zeros((), device=params.device)
-        self._has_fused = hasattr(torch, "_fused_adam_") and params.device.type in ("cpu", "cuda")
+        self._has_fused = _fused_adam_works(params.device)
 
     def reset(self) -> None:
         """Forget the moments (each BCND iteration starts a fresh optimiser)."""
@@ -63,20 +63,16 @@ class StackedAdam:
         """
         if self._has_fused:
             self._fused_step.add_(1.0)
-            torch._fused_adam_(
-                [self.params],
-                [self.grads],
-                [self.exp_avg],
-                [self.exp_avg_sq],
-                [],
-                [self._fused_step],
-                lr=lr,
-                beta1=self.beta1,
-                beta2=self.beta2,
-                weight_decay=0.0,
-                eps=self.eps,
-                amsgrad=False,
-                maximize=False,
+            _fused_adam(
+                self.params,
+                self.grads,
+                self.exp_avg,
+                self.exp_avg_sq,
+                self._fused_step,
+                lr,
+                self.beta1,
+                self.beta2,
+                self.eps,
             )
             return
         step_size, sqrt_bc2 = self.scales(lr, t)
@@ -148,3 +144,43 @@ class StackedAdam:
         self.exp_avg.copy_(torch.where(keep, exp_avg, self.exp_avg))
         self.exp_avg_sq.copy_(torch.where(keep, exp_avg_sq, self.exp_avg_sq))
         self.params.copy_(torch.where(keep, new_params, self.params))
+
+
+def _fused_adam(
+    param: torch.Tensor,
+    grad: torch.Tensor,
+    exp_avg: torch.Tensor,
+    exp_avg_sq: torch.Tensor,
+    step: torch.Tensor,
+    lr: float,
+    beta1: float,
+    beta2: float,
+    eps: float,
+) -> None:
+    torch._fused_adam_(
+        [param],
+        [grad],
+        [exp_avg],
+        [exp_avg_sq],
+        [],
+        [step],
+        lr=lr,
+        beta1=beta1,
+        beta2=beta2,
+        weight_decay=0.0,
+        eps=eps,
+        amsgrad=False,
+        maximize=False,
+    )
+
+
+def _fused_adam_works(device: torch.device) -> bool:
+    # A private op whose device coverage varies across torch versions (CPU since 2.4): probe it.
+    if not hasattr(torch, "_fused_adam_"):
+        return False
+    try:
+        t = [torch.zeros(1, device=device) for _ in range(4)]
+        _fused_adam(t[0], t[1], t[2], t[3], torch.ones((), device=device), 1e-3, 0.9, 0.999, 1e-8)
+    except (RuntimeError, NotImplementedError, TypeError):
+        return False
+    return True

@@ -46,9 +46,11 @@ class EnsemblePolicy:
         training_stats: Sequence[IterationStats] = (),
         device: torch.device | str | None = None,
     ) -> None:
-        """Wrap member parameters ``params`` (K, P) laid out as :class:`StackedMLP` does.
+        """Build from member-major parameters ``params`` of shape (K, P).
 
-        ``device`` defaults to the device ``params`` is on.
+        Row k holds member k's parameters in :meth:`StackedMLP.member_params` order (each
+        layer's weight (in, out) then bias, then the Box log-std). ``device`` defaults to the
+        device ``params`` is on; the parameters are copied.
         """
         self.config = config
         self.action_spec = action_spec

@@ -100,9 +100,12 @@ class BCND:
         """Train several independent fits as one batched program.
 
         Fit i uses seed ``seeds[i]`` (default ``config.seed + i``) and gives the same policy as
-        ``BCND(config.replace(seed=seeds[i])).fit(*datasets[i])``, up to floating-point
-        reassociation in the batched matrix products (identical in practice on CPU). Datasets
-        must share the observation width and the action space; their sizes may differ.
+        ``BCND(config.replace(seed=seeds[i])).fit(*datasets[i])``: every random draw of a fit
+        comes from its own generator in the same order. On CPU the results are bit-identical
+        when all members of the batch take the same number of steps per epoch; when split
+        sizes straddle a minibatch boundary the batch uses the per-member Adam path, whose
+        different operation order changes the last bits (about 1e-10 here). Datasets must share
+        the observation width and the action space; their sizes may differ.
 
         Args:
             datasets: (obs, acts) pairs, shaped as for :meth:`fit`.
@@ -129,7 +132,7 @@ class BCND:
         for s in seeds:
             if not 0 <= s < 2**63:
                 raise ValueError(f"seeds must be integers in [0, 2**63), got {s}")
-        min_pairs = cfg.n_members if cfg.split == "disjoint" else 1
+        min_pairs = cfg.n_trained if cfg.split == "disjoint" else 1
         checked = [
             check_dataset(o, a, spec, min_pairs, what=f"dataset {i}" if len(datasets) > 1 else "")
             for i, (o, a) in enumerate(datasets)
@@ -162,7 +165,7 @@ class _BatchedProgram:
     ) -> None:
         self.cfg, self.spec, self.seeds, self.device = cfg, spec, seeds, device
         self.n_fits = g_count = len(data)
-        self.k = k = cfg.n_members
+        self.k = k = cfg.n_trained  # members trained per fit; the policy keeps the first K
         self.n_models = e_count = g_count * k
         self.obs_dim = data[0][0].shape[1]
         self.n_pairs = [o.shape[0] for o, _ in data]
@@ -180,8 +183,18 @@ class _BatchedProgram:
             acts[g, : o.shape[0]] = a
         self.obs = torch.as_tensor(obs, device=device)
         self.acts = torch.as_tensor(acts, device=device)
-        self.obs_flat = self.obs.view(g_count * n_pad, self.obs_dim)
-        self.acts_flat = self.acts.view(g_count * n_pad, *acts.shape[2:])
+        # One packed row per pair, [obs | action | weight], so an epoch's shuffle is a single
+        # gather of whole rows (Discrete indices are small integers, exact as float32).
+        act_cols = self.acts.view(g_count * n_pad, -1).float()
+        self.table = torch.cat(
+            [
+                self.obs.view(g_count * n_pad, self.obs_dim),
+                act_cols,
+                torch.ones(g_count * n_pad, 1, device=device),
+            ],
+            dim=1,
+        )
+        self.act_cols = act_cols.shape[1]
         self.row_valid = torch.as_tensor(
             np.arange(n_pad)[None, :] < np.asarray(self.n_pairs)[:, None], device=device
         )
@@ -189,7 +202,6 @@ class _BatchedProgram:
         self.generators = [torch.Generator(device=device).manual_seed(s) for s in seeds]
         self._build_splits()
 
-        self.weights = torch.ones(g_count * n_pad, device=device)
         self.lr_host = np.full(e_count, cfg.learning_rate)
         self.net = StackedMLP(
             e_count,
@@ -249,6 +261,7 @@ class _BatchedProgram:
     # -- the outer loop -------------------------------------------------------------------------
 
     def run(self, callback: Callback | None) -> list[EnsemblePolicy]:
+        """Algorithm 1's outer loop for all fits; returns one policy per fit."""
         cfg = self.cfg
         history: list[list[IterationStats]] = [[] for _ in range(self.n_fits)]
         for it in range(cfg.n_iterations):
@@ -287,7 +300,7 @@ class _BatchedProgram:
                 cfg.replace(seed=self.seeds[g]),
                 self.spec,
                 self.standardizers[g],
-                member_params[g * self.k : (g + 1) * self.k].clone(),
+                member_params[g * self.k : g * self.k + cfg.n_members].clone(),
                 history[g],
             )
             for g in range(self.n_fits)
@@ -333,7 +346,7 @@ class _BatchedProgram:
             eta_host = np.exp(log_e.double().cpu().numpy())
             lr_scales = [float(eta_host[g, : self.n_pairs[g]].mean()) for g in range(g_count)]
             self.lr_host = cfg.learning_rate * np.repeat(np.asarray(lr_scales), self.k)
-        self.weights = weights.reshape(-1).float()
+        self.table[:, -1] = weights.reshape(-1).float()
         return summaries, lr_scales
 
     def _epoch_batches(
@@ -352,19 +365,21 @@ class _BatchedProgram:
         def lockstep(t: torch.Tensor) -> torch.Tensor:
             return t.view(e_count, s_count, b, *t.shape[2:]).transpose(0, 1).contiguous()
 
-        obs = lockstep(self.obs_flat.index_select(0, idx).view(e_count, length, -1))
-        acts = self.acts_flat.index_select(0, idx)
-        if self.spec.is_box:
-            acts = lockstep(acts.view(e_count, length, -1))
-        else:
-            acts = lockstep(acts.view(e_count, length, 1))
-        w = self.weights.index_select(0, idx).view(e_count, length)
+        rows = self.table.index_select(0, idx).view(e_count, length, -1)
+        w = rows[:, :, -1]
         if self.cfg.weight_norm == "batch_mean":
             w = (w * self.pos_valid).view(e_count, s_count, b)
             coef = (w / w.sum(-1, keepdim=True).clamp_min(1e-30)).view(e_count, length)
         else:
             coef = w * self.pos_scale
-        coef = lockstep(coef).unsqueeze(-1)
+        rows[:, :, -1] = coef
+        packed = lockstep(rows)
+        d = self.obs_dim
+        obs = packed[..., :d]
+        acts = packed[..., d : d + self.act_cols]
+        if not self.spec.is_box:
+            acts = acts.long()
+        coef = packed[..., -1:]
         return obs, acts, coef, coef.sum(2, keepdim=True)
 
     def _train_iteration(self) -> torch.Tensor:

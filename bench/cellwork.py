@@ -12,7 +12,7 @@ import dataclasses
 import time
 import traceback
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -68,7 +68,7 @@ def _record(cell: Cell, job: Job, method: Method | None, status: str, **fields) 
         noise=cell.noise, eps=cell.eps, n_pairs=cell.n_pairs, seed=cell.seed, status=status,
         config=method.config.to_dict() if method is not None else dict(cell.overrides),
         versions=package_versions(), git_commit=job.git_commit,
-        created=datetime.now(timezone.utc).isoformat(timespec="seconds"), **fields)
+        created=datetime.now(UTC).isoformat(timespec="seconds"), **fields)
 
 
 def _failed(cell: Cell, job: Job, method: Method | None, exc: BaseException,

@@ -1,9 +1,12 @@
 """Converters from a :class:`bench.datasets.NoisyDataset` to the field's data types.
 
 - :func:`to_numpy`: observations, actions and episode boundaries (what BC-style methods see);
-- :func:`to_trajectories` / :func:`to_transitions`: ``imitation`` types for its trainers;
-- :func:`to_mdp_dataset`: a d3rlpy ``MDPDataset`` with the action space given explicitly
-  (d3rlpy otherwise guesses DISCRETE whenever all actions happen to be integers).
+- :func:`to_trajectories` / :func:`to_transitions`: ``imitation`` types for its trainers
+  (:func:`trajectories_from_arrays` / :func:`transitions_from_arrays` build them from the
+  arrays a method is given);
+- :func:`to_mdp_dataset` / :func:`arrays_to_mdp_dataset`: a d3rlpy ``MDPDataset`` with the
+  action space given explicitly (d3rlpy otherwise guesses DISCRETE whenever all actions
+  happen to be integers).
 """
 
 from __future__ import annotations
@@ -36,49 +39,100 @@ def to_numpy(ds: NoisyDataset) -> NumpyView:
                      ds.episode_starts.copy())
 
 
-def to_trajectories(ds: NoisyDataset, with_rewards: bool = False) -> list:
-    """One ``imitation`` Trajectory per episode (TrajectoryWithRew if ``with_rewards``).
+def trajectories_from_arrays(observations: np.ndarray, actions: np.ndarray,
+                             episode_starts: np.ndarray, next_observations: np.ndarray,
+                             terminations: np.ndarray,
+                             rewards: np.ndarray | None = None) -> list:
+    """One ``imitation`` Trajectory per episode from flat per-pair arrays.
 
-    ``terminal`` is True only for episodes that ended by termination, so time-limit and
-    budget cuts stay non-terminal as imitation expects.
+    A :class:`~bench.methods.MethodInput` carries exactly these arrays, so methods convert
+    from what they were given rather than from a dataset.  ``episode_starts`` are the indices
+    of each episode's first pair; an episode's observations are its pairs' observations plus
+    the last pair's next observation.  ``terminal`` is True only for episodes that ended by
+    termination, so time-limit and budget cuts stay non-terminal as imitation expects.
+    ``rewards`` given: TrajectoryWithRew (reward-using references only).
     """
     from imitation.data.types import Trajectory, TrajectoryWithRew
 
+    n = len(actions)
+    starts = [int(s) for s in np.asarray(episode_starts).tolist()]
     trajs = []
-    for start, end in ds.episode_bounds:
-        obs = np.concatenate([ds.observations[start:end],
-                              ds.next_observations[end - 1: end]]).astype(np.float32)
-        kwargs = dict(obs=obs, acts=ds.actions[start:end], infos=None,
-                      terminal=bool(ds.terminations[end - 1]))
-        if with_rewards:
-            trajs.append(TrajectoryWithRew(rews=ds.rewards[start:end].astype(np.float32),
+    for start, end in zip(starts, starts[1:] + [n]):
+        obs = np.concatenate([observations[start:end],
+                              next_observations[end - 1: end]]).astype(np.float32)
+        kwargs = dict(obs=obs, acts=actions[start:end], infos=None,
+                      terminal=bool(terminations[end - 1]))
+        if rewards is not None:
+            trajs.append(TrajectoryWithRew(rews=np.asarray(rewards[start:end], np.float32),
                                            **kwargs))
         else:
             trajs.append(Trajectory(**kwargs))
     return trajs
 
 
-def to_transitions(ds: NoisyDataset):
-    """``imitation`` Transitions (obs, acts, next_obs, dones) without rewards."""
+def transitions_from_arrays(observations: np.ndarray, actions: np.ndarray,
+                            episode_starts: np.ndarray, next_observations: np.ndarray,
+                            terminations: np.ndarray):
+    """``imitation`` Transitions (obs, acts, next_obs, dones) from flat per-pair arrays."""
     from imitation.data.rollout import flatten_trajectories
 
-    return flatten_trajectories(to_trajectories(ds))
+    return flatten_trajectories(trajectories_from_arrays(
+        observations, actions, episode_starts, next_observations, terminations))
+
+
+def to_trajectories(ds: NoisyDataset, with_rewards: bool = False) -> list:
+    """One ``imitation`` Trajectory per episode (TrajectoryWithRew if ``with_rewards``).
+
+    See :func:`trajectories_from_arrays` (which this calls) for the conventions.
+    """
+    return trajectories_from_arrays(ds.observations, ds.actions, ds.episode_starts,
+                                    ds.next_observations, ds.terminations,
+                                    ds.rewards if with_rewards else None)
+
+
+def to_transitions(ds: NoisyDataset):
+    """``imitation`` Transitions (obs, acts, next_obs, dones) without rewards."""
+    return transitions_from_arrays(ds.observations, ds.actions, ds.episode_starts,
+                                   ds.next_observations, ds.terminations)
+
+
+def arrays_to_mdp_dataset(observations: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
+                          terminations: np.ndarray, truncations: np.ndarray,
+                          action_space: gym.Space):
+    """A d3rlpy ``MDPDataset`` from flat per-pair arrays, with the action space explicit.
+
+    Everything is cast to float32 (Discrete actions: int64 indices from 0, i.e. ``action -
+    action_space.start``) and d3rlpy is told the action-space type and size, so it never
+    guesses them from the data (it guesses DISCRETE whenever every action is an integer,
+    and a discrete size from the largest action seen).  Every episode must end with a
+    termination or a truncation: d3rlpy silently drops pairs after the last of them.  A step
+    both terminated and truncated (gymnasium allows it at the time limit) counts as terminated:
+    d3rlpy refuses a step flagged as both.
+    """
+    from d3rlpy.constants import ActionSpace
+    from d3rlpy.dataset import MDPDataset
+
+    discrete = isinstance(action_space, gym.spaces.Discrete)
+    if not discrete and not isinstance(action_space, gym.spaces.Box):
+        raise ValueError(f"d3rlpy needs a Box or Discrete action space, got {action_space}")
+    if discrete:
+        acts = (np.asarray(actions, np.int64) - int(action_space.start)).reshape(-1, 1)
+    else:
+        acts = np.asarray(actions, np.float32).reshape(len(actions), -1)
+    return MDPDataset(
+        observations=np.asarray(observations, np.float32),
+        actions=acts,
+        rewards=np.asarray(rewards, np.float32),
+        terminals=np.asarray(terminations, bool).astype(np.float32),
+        timeouts=(np.asarray(truncations, bool) & ~np.asarray(terminations, bool)).astype(
+            np.float32),
+        action_space=ActionSpace.DISCRETE if discrete else ActionSpace.CONTINUOUS,
+        action_size=int(action_space.n) if discrete else int(acts.shape[1]),
+    )
 
 
 def to_mdp_dataset(ds: NoisyDataset):
     """A d3rlpy ``MDPDataset`` (with true rewards: for reward-using references only)."""
-    from d3rlpy.constants import ActionSpace
-    from d3rlpy.dataset import MDPDataset
-
     _, act_space = ds.spaces()
-    discrete = isinstance(act_space, gym.spaces.Discrete)
-    actions = ds.actions.reshape(-1, 1) if discrete else ds.actions.astype(np.float32)
-    return MDPDataset(
-        observations=ds.observations.astype(np.float32),
-        actions=actions,
-        rewards=ds.rewards.astype(np.float32),
-        terminals=ds.terminations.astype(np.float32),
-        timeouts=ds.truncations.astype(np.float32),
-        action_space=ActionSpace.DISCRETE if discrete else ActionSpace.CONTINUOUS,
-        action_size=int(act_space.n) if discrete else None,
-    )
+    return arrays_to_mdp_dataset(ds.observations, ds.actions, ds.rewards, ds.terminations,
+                                 ds.truncations, act_space)

@@ -32,7 +32,7 @@ import numpy as np
 from bench.experts import ExpertPolicy, atomic_write_text, load_expert, package_versions
 from bench.noise import NOISE, NoiseModel, make_noise
 from bench.rollout import Episode, rollout
-from bench.tasks import REPO_ROOT, Task, get_task
+from bench.tasks import REPO_ROOT, get_task
 
 NAMESPACE = "noisyil"
 SIDECAR = "noisyil.json"

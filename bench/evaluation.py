@@ -48,8 +48,12 @@ class EvalResult:
 
 
 def evaluate(task: Task, act: ActFn, n_episodes: int, *, base_seed: int = 0,
-             n_envs: int = 16) -> EvalResult:
-    """Run ``n_episodes`` seeded episodes of ``act`` on ``task``."""
+             n_envs: int = 16, stream: int = EVAL_STREAM) -> EvalResult:
+    """Run ``n_episodes`` seeded episodes of ``act`` on ``task``.
+
+    ``stream`` other than the default is for model selection during expert training, whose
+    episodes must differ from the ones every reported number is measured on.
+    """
     if n_episodes <= 0:
         raise ValueError(f"the number of evaluation episodes must be positive, got {n_episodes}")
 
@@ -57,7 +61,7 @@ def evaluate(task: Task, act: ActFn, n_episodes: int, *, base_seed: int = 0,
         return act(obs, rngs), np.zeros(len(rngs), bool)
 
     start = time.perf_counter()
-    episodes = rollout(task, step, base_seed=base_seed, stream=EVAL_STREAM,
+    episodes = rollout(task, step, base_seed=base_seed, stream=stream,
                        n_episodes=n_episodes, n_envs=min(n_envs, n_episodes), record=False)
     return EvalResult(tuple(e.ret for e in episodes), tuple(e.length for e in episodes),
                       time.perf_counter() - start)

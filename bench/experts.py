@@ -182,14 +182,33 @@ def _export(model, venv, out_dir: Path) -> None:
         os.replace(tmp, out_dir / "obs_rms.npz")
 
 
+SELECTION_STREAM = 2  # episodes used to pick the best checkpoint, never used for reporting
+
+
+def _checkpoint_return(task: Task, model, venv, episodes: int) -> float:
+    """Stochastic return of the current policy on selection episodes (not evaluation ones)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from bench.evaluation import evaluate
+
+    norm = isinstance(venv, VecNormalize)
+    snapshot = ExpertPolicy(task, model.policy, venv.obs_rms.mean.copy() if norm else None,
+                            venv.obs_rms.var.copy() if norm else None, "")
+    return evaluate(task, snapshot.sample, episodes, base_seed=0,
+                    stream=SELECTION_STREAM).mean
+
+
 def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
                  out_dir: Path | None = None, resume: bool = False,
-                 checkpoint_every: int = 100_000) -> Path:
+                 checkpoint_every: int = 100_000, select_episodes: int = 10) -> Path:
     """Train a PPO expert for ``task`` with the settings of :mod:`bench.expert_configs`.
 
     Checkpoints (full SB3 model and VecNormalize) go to ``<out>/_checkpoints`` every
-    ``checkpoint_every`` steps, together with an exported ``policy.pt`` so an interrupted
-    run still leaves a usable expert; ``resume`` continues from the latest checkpoint.
+    ``checkpoint_every`` steps; ``resume`` continues from the latest one.  At each
+    checkpoint the policy's stochastic return is measured on ``select_episodes`` selection
+    episodes (a seed stream the evaluation never uses) and ``policy.pt`` is exported only
+    when it beats the best so far, so the shipped expert is the best checkpoint (PPO's
+    return is not monotone: Hopper's can fall by a third late in training).
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -217,6 +236,26 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
                     policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **ppo_kwargs)
     start = time.time()
 
+    best_path = ckpt / "best.json"
+    best = json.loads(best_path.read_text()) if resume and best_path.exists() else {
+        "return": -float("inf"), "steps": 0}
+
+    def checkpoint(steps: int) -> None:
+        model.save(ckpt / "model.zip")
+        if isinstance(venv, VecNormalize):
+            venv.save(str(ckpt / "vecnormalize.pkl"))
+        score = _checkpoint_return(task, model, venv, select_episodes)
+        if score > best["return"]:
+            best.update({"return": score, "steps": steps})
+            _export(model, venv, out_dir)
+            atomic_write_text(best_path, json.dumps(best))
+        ep = [e["r"] for e in model.ep_info_buffer]
+        with open(log_path, "a") as fh:
+            fh.write(json.dumps({"steps": steps, "wall_s": round(time.time() - start, 1),
+                                 "ep_return_mean": float(np.mean(ep)) if ep else None,
+                                 "selection_return": score, "best_steps": best["steps"]})
+                     + "\n")
+
     class Checkpoint(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
@@ -225,24 +264,16 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_save:
                 self.next_save += checkpoint_every
-                model.save(ckpt / "model.zip")
-                if isinstance(venv, VecNormalize):
-                    venv.save(str(ckpt / "vecnormalize.pkl"))
-                _export(model, venv, out_dir)
-                ep = [e["r"] for e in model.ep_info_buffer]
-                with open(log_path, "a") as fh:
-                    fh.write(json.dumps({"steps": self.num_timesteps,
-                                         "wall_s": round(time.time() - start, 1),
-                                         "ep_return_mean": float(np.mean(ep)) if ep else None})
-                             + "\n")
+                checkpoint(self.num_timesteps)
             return True
 
     model.learn(total_timesteps=total, callback=Checkpoint(), reset_num_timesteps=not resume)
-    model.save(ckpt / "model.zip")
-    if isinstance(venv, VecNormalize):
-        venv.save(str(ckpt / "vecnormalize.pkl"))
-    _export(model, venv, out_dir)
+    checkpoint(int(model.num_timesteps))
     meta = {"task": task.name, "seed": seed, "timesteps": int(model.num_timesteps),
+            "selected_checkpoint_steps": best["steps"],
+            "selection": f"best stochastic return over {select_episodes} selection episodes "
+                         f"(seed stream {SELECTION_STREAM}) among checkpoints every "
+                         f"{checkpoint_every} steps",
             "train_wall_s": round(time.time() - start, 1),
             "settings": {k: v for k, v in cfg.items()}, "versions": package_versions()}
     atomic_write_text(out_dir / "train_meta.json", json.dumps(meta, indent=2, default=str))
@@ -272,6 +303,8 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
         "algorithm": "stable-baselines3 PPO",
         "seed": meta.get("seed"),
         "timesteps": meta.get("timesteps"),
+        "selected_checkpoint_steps": meta.get("selected_checkpoint_steps"),
+        "selection": meta.get("selection"),
         "train_wall_s": meta.get("train_wall_s"),
         "settings": meta.get("settings", PPO_CONFIGS[task.name]),
         "versions": meta.get("versions", package_versions()),

@@ -77,7 +77,9 @@ class ResultRecord:
     @property
     def score(self) -> float:
         """Mean normalised score over the evaluation episodes."""
-        return float(sum(self.normalized) / len(self.normalized)) if self.normalized else float("nan")
+        if not self.normalized:
+            return float("nan")
+        return float(sum(self.normalized) / len(self.normalized))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

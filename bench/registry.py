@@ -47,7 +47,8 @@ class Registry(Generic[T]):
     def register(self, name: str, obj: T | str) -> None:
         """Add ``obj`` under ``name``; refuse a name that is already taken."""
         if name in self._entries:
-            raise DuplicateNameError(f"{self.kind} {name!r} is already registered; pick another name")
+            raise DuplicateNameError(
+                f"{self.kind} {name!r} is already registered; pick another name")
         self._entries[name] = obj
 
     def unregister(self, name: str) -> None:

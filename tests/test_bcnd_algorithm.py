@@ -88,7 +88,8 @@ def test_discrete_policy_fits_and_acts():
     sampled = policy.act(test, deterministic=False, rng=np.random.default_rng(1))
     assert set(np.unique(sampled)) <= {1, 2, 3}
     assert np.all(policy.log_prob(test, truth) <= 0.0)
-    assert 0.0 < seen[1].ess < 1.0 and seen[1].weight_max <= 3.0 + 1e-6  # eta weights <= K_old
+    # Each member's density is at most its density at its own mode, so eta weights are <= 1.
+    assert 0.0 < seen[1].ess < 1.0 and seen[1].weight_max <= 1.0 + 1e-6
     assert policy.act(test[0]).shape == ()
 
 
@@ -225,3 +226,22 @@ def test_cuda_fit_runs():
     assert policy.device.type == "cuda"
     assert np.isfinite(policy.act(obs)).all()
     assert np.isfinite(policy.to("cpu").act(obs)).all()
+
+
+def test_k_old_above_k_trains_k_old_members_and_returns_k():
+    """Table 2's K=1, K_old=5: five members feed pi_old, the learner is one of them."""
+    import gymnasium as gym
+
+    from bcnd import BCND, BCNDConfig
+
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(500, 2)).astype(np.float32)
+    acts = np.clip(np.sin(obs[:, :1]) + 0.1 * rng.normal(size=(500, 1)), -1, 1).astype(np.float32)
+    space = gym.spaces.Box(-1, 1, (1,), np.float32)
+    cfg = BCNDConfig(n_members=1, n_old_members=5, n_iterations=2, epochs=2, seed=0)
+    policy = BCND(cfg, action_space=space).fit(obs, acts)
+    assert policy.n_members == 1
+    # five members trained per iteration on disjoint splits of 100 pairs: 1 step per epoch each
+    assert policy.training_stats[0].member_grad_steps == 5 * 2
+    with pytest.raises(ValueError):
+        BCND(cfg, action_space=space).fit(obs[:4], acts[:4])  # fewer pairs than max(K, K_old)

@@ -58,7 +58,7 @@ def test_config_presets():
     [
         {"n_members": 0},
         {"n_iterations": 0},
-        {"n_members": 2, "n_old_members": 3},
+        {"n_members": 2, "n_old_members": 0},
         {"hidden_sizes": (10, 0)},
         {"activation": "gelu"},
         {"learning_rate": 0.0},
@@ -155,6 +155,9 @@ def test_fused_and_tensor_adam_match_torch_adam():
     p2 = start.clone()
     g2 = torch.zeros_like(p2)
     manual = StackedAdam(p2, g2, net.member_of_element(), (0.9, 0.999), 1e-8)
+    p3 = start.clone()
+    g3 = torch.zeros_like(p3)
+    unfused = StackedAdam(p3, g3, net.member_of_element(), (0.9, 0.999), 1e-8)
     lr = torch.full((3,), 1e-2, dtype=torch.float64)
     for t in range(1, 6):
         grad = torch.randn(start.shape, generator=gen)
@@ -170,8 +173,11 @@ def test_fused_and_tensor_adam_match_torch_adam():
             torch.ones(3, dtype=torch.float64),
         )
         manual.step(sizes[0], bc2[0])
+        g3.copy_(grad)
+        unfused.step(*unfused.scales(1e-2, t))  # the fallback when the fused op is missing
     torch.testing.assert_close(net.flat, ref.detach(), rtol=1e-6, atol=1e-7)
     torch.testing.assert_close(p2, ref.detach(), rtol=1e-6, atol=1e-7)
+    assert torch.equal(p3, ref.detach())  # same operation order as torch's CPU Adam
 
 
 def test_inactive_member_is_untouched_by_adam():

@@ -1,0 +1,543 @@
+"""Shared parts of the environment-interaction baselines of Table 1 (GAIL, DRIL, 2IWIL, IC-GAIL,
+T-REX): vector environments, the PPO learner and its settings per profile, env-step
+accounting, a policy adapter for the harness, the variable-horizon decision and a weighted
+GAIL discriminator.
+
+Environment stack (innermost first), the same for every method::
+
+    DummyVecEnv(n_envs x data.make_env())     raw observations, true rewards (never used)
+    [imitation BufferingWrapper]              GAIL family: records the agent's transitions
+    RewardVecEnvWrapper(reward_fn)            learned reward, computed on RAW observations
+    [_FixedHorizonCheck]                      horizon="fixed" without imitation's own check
+    VecNormalize(norm_obs, norm_reward)       what the PPO policy sees
+
+The learned reward sits *inside* the observation normalisation on purpose: the reward model
+was fitted on raw demonstration observations, so it must score raw agent observations (an
+imitation trap: a ``VecNormalize`` under ``BufferingWrapper`` would hand the discriminator
+normalised agent observations next to raw demonstrations).  T-REX's reference builds the same
+stack (custom reward wrapper, then ``VecNormalize``).
+
+Variable horizon (``horizon``, a config field of every method):
+
+* ``"variable"`` (default): episodes end when the task terminates them (Hopper, Walker2d and
+  Ant fall over), and imitation's adversarial trainers get ``allow_variable_horizon=True``.
+  This is what every reference implementation did (they ran on the early-terminating gym
+  tasks with no absorbing states).  Known bias: termination leaks reward information.  A
+  learned reward that is always positive (GAIL's ``-log(1 - D)``, DRIL's +1 inside the
+  demonstrations' support) is a survival bonus, so the agent is paid for not falling whatever
+  it imitates; on Hopper and Ant, whose true reward also pays for staying alive, this flatters
+  the GAIL family.  A mostly negative reward would instead pay for falling early.  The
+  principled fix is absorbing states (Kostrikov et al. 2019, DAC), which would also need the
+  demonstrations padded with absorbing transitions; it is not implemented.
+* ``"fixed"``: refuse variable-length episodes (imitation's default check; for T-REX and DRIL
+  a wrapper that raises on an early termination).  Right for tasks that never terminate early
+  (HalfCheetah), where it changes nothing but guards the assumption.
+
+Discriminator convention (GAIL, 2IWIL, IC-GAIL): imitation's.  The discriminator's logit is
+HIGH for the "real" class (label 1: the demonstrations; IC-GAIL: the unlabelled
+demonstrations) and low for the "fake" class (label 0: the agent), and the agent's reward is
+``-log(1 - D) = softplus(logit)``, increasing in the logit: demo-like pairs earn more.  The
+Wu et al. (2019) reference code uses the opposite labels (agent = 1) with reward
+``-log D_ref``, the same function of the pair; the tests check the sign.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
+
+from bench.methods import MethodConfig, MethodInput
+
+HORIZONS = ("variable", "fixed")
+ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+PAPER_EPOCHS = 500  # the paper profile's BC epochs: the yardstick of scaled pre-training budgets
+
+
+# --------------------------------------------------------------------------------------------
+# configuration
+
+
+@dataclass(frozen=True)
+class InteractionConfig(MethodConfig):
+    """Settings every interaction method shares: budget, environments, PPO learner.
+
+    PPO defaults are the classic MuJoCo settings of the PPO paper (Schulman et al. 2017,
+    Table 3: horizon 2048, Adam 3e-4, 10 epochs, minibatch 64, gamma 0.99, GAE lambda 0.95,
+    clip 0.2), which are also OpenAI baselines' ``ppo2`` MuJoCo defaults (the learner of the
+    T-REX reference, with ``vf_coef`` 0.5 and gradient-norm clip 0.5, value net separate) and
+    the DRIL reference's ``continous-control`` settings (minus its linear learning-rate decay);
+    NOTES section 5: the same settings trained this project's Hopper expert.  The policy is
+    SB3's ``MlpPolicy`` default for PPO: separate 64x64 tanh actor and critic, a Gaussian with
+    state-independent log std initialised at 0.
+
+    Attributes:
+        env_steps: the env-step budget (the profile's; the harness's
+            ``data.env_step_budget`` caps it when set).  PPO collects whole rollouts of
+            ``ppo_n_steps * n_envs`` steps, so the steps used are the largest multiple of the
+            rollout size within the budget (reported in ``FitResult.env_steps``).
+        n_envs: environments stepped side by side (``DummyVecEnv``: one process; batching the
+            policy's forward passes is its only gain on a busy CPU).
+        horizon: ``"variable"`` or ``"fixed"`` (module docstring).
+        normalize_obs: ``VecNormalize`` observation normalisation for the policy (the
+            PPO-paper MuJoCo practice; the adapter applies the final statistics at test time).
+        normalize_reward: ``VecNormalize`` scaling of the learned reward by a running std of
+            the discounted return (T-REX's and DRIL's references do this).
+        clip_obs: ``VecNormalize`` observation clip.
+        ppo_*: SB3 PPO arguments (see above); ``ppo_net_arch`` is the hidden widths of both
+            the actor and the critic, ``ppo_activation`` ``"tanh"`` or ``"relu"``.
+    """
+
+    env_steps: int = 1_000_000
+    n_envs: int = 1
+    horizon: str = "variable"
+    normalize_obs: bool = True
+    normalize_reward: bool = False
+    clip_obs: float = 10.0
+    ppo_n_steps: int = 2048
+    ppo_batch_size: int = 64
+    ppo_n_epochs: int = 10
+    ppo_learning_rate: float = 3e-4
+    ppo_gamma: float = 0.99
+    ppo_gae_lambda: float = 0.95
+    ppo_clip_range: float = 0.2
+    ppo_ent_coef: float = 0.0
+    ppo_vf_coef: float = 0.5
+    ppo_max_grad_norm: float = 0.5
+    ppo_net_arch: tuple[int, ...] = (64, 64)
+    ppo_activation: str = "tanh"
+    ppo_log_std_init: float = 0.0
+
+    def __post_init__(self) -> None:
+        # JSON round trips turn tuples into lists; keep the config hashable.
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, list):
+                object.__setattr__(self, f.name, tuple(value))
+        if self.horizon not in HORIZONS:
+            raise ValueError(f"horizon must be one of {HORIZONS}, got {self.horizon!r}")
+        if self.ppo_activation not in ACTIVATIONS:
+            raise ValueError(f"ppo_activation must be one of {sorted(ACTIVATIONS)}, "
+                             f"got {self.ppo_activation!r}")
+        for name in ("env_steps", "n_envs", "ppo_n_steps", "ppo_batch_size", "ppo_n_epochs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+def profile_overrides(profile: Any) -> dict[str, Any]:
+    """The interaction settings a profile implies: its env-step budget, and for budgets
+    below one standard rollout (smoke: 2,048 steps) two envs of 1,024 steps, so the budget
+    is exactly one PPO update and the multi-env path is exercised."""
+    budget = int(profile.env_steps)
+    out: dict[str, Any] = {"env_steps": budget}
+    if budget <= InteractionConfig.ppo_n_steps:
+        out.update(n_envs=2, ppo_n_steps=max(budget // 2, 1))
+    return out
+
+
+def scaled(paper_value: int, profile: Any, minimum: int = 1) -> int:
+    """A pre-training budget scaled like the profile's BC epochs (paper 500, quick 100 ...)."""
+    return max(int(minimum), int(round(paper_value * profile.epochs / PAPER_EPOCHS)))
+
+
+def configure_interaction(cls: type, profile: Any, overrides: dict[str, Any],
+                          scaled_fields: dict[str, tuple[int, int]] | None = None) -> Any:
+    """``cls()`` with the profile's interaction settings, the method's scaled pre-training
+    budgets (``{field: (paper value, minimum)}``), then the cell's overrides."""
+    changes = profile_overrides(profile)
+    for name, (paper_value, minimum) in (scaled_fields or {}).items():
+        changes[name] = scaled(paper_value, profile, minimum)
+    changes.update(overrides or {})
+    return dataclasses.replace(cls(), **changes)
+
+
+# --------------------------------------------------------------------------------------------
+# environments, budget and PPO
+
+
+def env_budget(cfg: InteractionConfig, data: MethodInput) -> int:
+    """The env steps this fit may use: the config's, capped by the harness's budget."""
+    budget = int(cfg.env_steps)
+    if data.env_step_budget > 0:
+        budget = min(budget, int(data.env_step_budget))
+    return budget
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """How a budget is spent: ``n_rounds`` PPO rollouts of ``n_steps`` x ``n_envs`` steps."""
+
+    n_envs: int
+    n_steps: int
+    n_rounds: int
+
+    @property
+    def rollout(self) -> int:
+        return self.n_envs * self.n_steps
+
+    @property
+    def env_steps(self) -> int:
+        return self.rollout * self.n_rounds
+
+
+def schedule(cfg: InteractionConfig, budget: int) -> Schedule:
+    """Whole rollouts within ``budget``; a budget below one rollout shrinks the rollout."""
+    n_envs = min(cfg.n_envs, max(budget, 1))
+    n_steps = min(cfg.ppo_n_steps, max(budget // n_envs, 1))
+    rounds = budget // (n_steps * n_envs)
+    if rounds < 1:
+        raise ValueError(f"an env-step budget of {budget} cannot pay for one PPO rollout")
+    return Schedule(n_envs, n_steps, rounds)
+
+
+def make_venv(data: MethodInput, n_envs: int, seed: int) -> DummyVecEnv:
+    """``n_envs`` fresh training environments from ``data.make_env`` (env i seeded seed + i at
+    its first reset; later resets continue each env's own generator, so runs repeat)."""
+    venv = DummyVecEnv([data.make_env for _ in range(n_envs)])
+    venv.seed(seed)
+    return venv
+
+
+class _FixedHorizonCheck(VecEnvWrapper):
+    """Raises when an episode ends by termination instead of the time limit."""
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, rews, dones, infos = self.venv.step_wait()
+        for done, info in zip(dones, infos):
+            if done and not info.get("TimeLimit.truncated", False):
+                raise ValueError("an episode terminated before its time limit, but horizon="
+                                 "'fixed' refuses variable-length episodes; use "
+                                 "horizon='variable' (see baselines/_interaction.py)")
+        return obs, rews, dones, infos
+
+
+def reward_venv(venv: VecEnv, reward_fn: Callable, cfg: InteractionConfig) -> VecNormalize:
+    """``venv`` with its reward replaced by ``reward_fn(obs, acts, next_obs, dones)`` (on raw
+    observations and the clipped actions the env received), then the horizon check, then
+    the observation/reward normalisation the PPO policy sees."""
+    from imitation.rewards.reward_wrapper import RewardVecEnvWrapper
+
+    wrapped: VecEnv = RewardVecEnvWrapper(venv, reward_fn)
+    if cfg.horizon == "fixed":
+        wrapped = _FixedHorizonCheck(wrapped)
+    return normalizer(wrapped, cfg)
+
+
+def normalizer(venv: VecEnv, cfg: InteractionConfig) -> VecNormalize:
+    """The policy-side ``VecNormalize`` (a pass-through when both flags are off)."""
+    return VecNormalize(venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward,
+                        clip_obs=cfg.clip_obs, gamma=cfg.ppo_gamma)
+
+
+def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
+             cls: type[PPO] = PPO, **extra: Any) -> PPO:
+    """SB3 PPO with ``cfg``'s settings on ``venv`` (seeded: torch, numpy, action space, env)."""
+    act = ACTIVATIONS[cfg.ppo_activation]
+    arch = list(cfg.ppo_net_arch)
+    return cls(
+        "MlpPolicy", venv, n_steps=sched.n_steps,
+        batch_size=min(cfg.ppo_batch_size, sched.rollout), n_epochs=cfg.ppo_n_epochs,
+        learning_rate=cfg.ppo_learning_rate, gamma=cfg.ppo_gamma,
+        gae_lambda=cfg.ppo_gae_lambda, clip_range=cfg.ppo_clip_range,
+        ent_coef=cfg.ppo_ent_coef, vf_coef=cfg.ppo_vf_coef,
+        max_grad_norm=cfg.ppo_max_grad_norm,
+        policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), activation_fn=act,
+                           log_std_init=cfg.ppo_log_std_init),
+        seed=seed, device="cpu", verbose=0, **extra)
+
+
+def ppo_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
+    """Optimiser steps PPO took: epochs x minibatches per rollout, per round."""
+    per_epoch = math.ceil(sched.rollout / min(cfg.ppo_batch_size, sched.rollout))
+    return sched.n_rounds * cfg.ppo_n_epochs * per_epoch
+
+
+def check_budget(used: int, budget: int) -> int:
+    """``used`` if it is within ``budget`` (a method overspending is a bug, not a result)."""
+    if used > budget:
+        raise RuntimeError(f"used {used} env steps, over the budget of {budget}")
+    return int(used)
+
+
+# --------------------------------------------------------------------------------------------
+# the harness's view of a trained SB3 policy
+
+
+class SB3PolicyAdapter:
+    """``act(obs, deterministic=True, rng=None)`` for an SB3 actor-critic policy.
+
+    Applies the observation normalisation the policy was trained under (the final
+    ``VecNormalize`` statistics, frozen), clips Box actions to the bounds (PPO acts in an
+    unbounded Gaussian and SB3 clips before ``env.step``) and returns int64 indices for
+    Discrete.  Deterministic acting takes the Gaussian mean / the most probable action;
+    stochastic acting samples with ``rng`` (numpy), so it is seeded by the caller.
+    """
+
+    def __init__(self, policy: Any, action_space: gym.Space,
+                 obs_mean: np.ndarray | None = None, obs_var: np.ndarray | None = None,
+                 clip_obs: float = 10.0, epsilon: float = 1e-8) -> None:
+        """Wrap ``policy``; ``obs_mean``/``obs_var`` None means raw observations."""
+        self.policy = policy
+        self.policy.set_training_mode(False)
+        self.action_space = action_space
+        self.obs_mean = None if obs_mean is None else np.array(obs_mean, np.float64)
+        self.obs_var = None if obs_var is None else np.array(obs_var, np.float64)
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+
+    @classmethod
+    def from_model(cls, model: PPO, action_space: gym.Space) -> SB3PolicyAdapter:
+        """The adapter of a trained PPO model, with its env's ``VecNormalize`` statistics."""
+        from stable_baselines3.common.vec_env import unwrap_vec_normalize
+
+        norm = unwrap_vec_normalize(model.get_env())
+        if norm is not None and norm.norm_obs:
+            return cls(model.policy, action_space, norm.obs_rms.mean, norm.obs_rms.var,
+                       norm.clip_obs, norm.epsilon)
+        return cls(model.policy, action_space)
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """Observations as the policy saw them in training."""
+        obs = np.asarray(obs, np.float64)
+        if self.obs_mean is not None:
+            obs = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
+                          -self.clip_obs, self.clip_obs)
+        return obs.astype(np.float32)
+
+    @torch.no_grad()
+    def act(self, obs: Any, deterministic: bool = True,
+            rng: np.random.Generator | None = None) -> np.ndarray:
+        """Actions for a batch (n, obs_dim) or one observation (obs_dim,)."""
+        arr = np.asarray(obs)
+        single = arr.ndim == 1
+        x = torch.as_tensor(self.normalize(arr[None] if single else arr))
+        dist = self.policy.get_distribution(x).distribution
+        if isinstance(self.action_space, gym.spaces.Discrete):
+            probs = dist.probs.double().numpy()
+            if deterministic:
+                idx = probs.argmax(-1)
+            else:
+                rng = np.random.default_rng() if rng is None else rng
+                cdf = np.cumsum(probs, axis=1)
+                u = rng.random(len(probs))[:, None] * cdf[:, -1:]
+                idx = np.minimum((cdf < u).sum(axis=1), probs.shape[1] - 1)
+            actions = idx.astype(np.int64) + int(self.action_space.start)
+        else:
+            mean = dist.mean.double().numpy()
+            if deterministic:
+                actions = mean
+            else:
+                rng = np.random.default_rng() if rng is None else rng
+                actions = mean + dist.stddev.double().numpy() * rng.standard_normal(mean.shape)
+            actions = np.clip(actions.reshape(len(mean), *self.action_space.shape),
+                              self.action_space.low, self.action_space.high
+                              ).astype(np.float32)
+        return actions[0] if single else actions
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """SB3-style ``predict`` so SB3/imitation evaluation helpers accept the adapter."""
+        del state, episode_start
+        return self.act(observation, deterministic=deterministic), None
+
+
+# --------------------------------------------------------------------------------------------
+# demonstrations as arrays
+
+
+def pair_features(obs: np.ndarray, acts: np.ndarray, action_space: gym.Space) -> np.ndarray:
+    """(s, a) rows for classifiers: observations next to actions (one-hot for Discrete)."""
+    obs = np.asarray(obs, np.float32).reshape(len(obs), -1)
+    if isinstance(action_space, gym.spaces.Discrete):
+        idx = np.asarray(acts, np.int64).reshape(-1) - int(action_space.start)
+        a = np.eye(int(action_space.n), dtype=np.float32)[idx]
+    else:
+        a = np.asarray(acts, np.float32).reshape(len(acts), -1)
+    return np.concatenate([obs, a], axis=1)
+
+
+def demo_transitions(data: MethodInput, rows: np.ndarray | None = None):
+    """imitation ``Transitions`` of the demonstrations (``rows``: a subset of pairs)."""
+    from imitation.data.types import Transitions
+
+    from bench.convert import transitions_from_arrays
+
+    if rows is None:
+        return transitions_from_arrays(data.observations, data.actions, data.episode_starts,
+                                       data.next_observations, data.terminations)
+    rows = np.asarray(rows)
+    n = len(rows)
+    ends = np.zeros(len(data.actions), bool)
+    ends[np.asarray(data.episode_starts)[1:] - 1] = True
+    ends[-1] = True
+    return Transitions(obs=np.asarray(data.observations[rows], np.float32),
+                       acts=np.asarray(data.actions[rows]),
+                       infos=np.array([{}] * n),
+                       next_obs=np.asarray(data.next_observations[rows], np.float32),
+                       dones=ends[rows])
+
+
+# --------------------------------------------------------------------------------------------
+# adversarial imitation (imitation's GAIL, and a weighted discriminator for 2IWIL / IC-GAIL)
+
+
+@dataclass(frozen=True)
+class AdversarialConfig(InteractionConfig):
+    """Discriminator settings of the GAIL family (defaults: the Wu et al. 2019 reference).
+
+    Attributes:
+        disc_hidden: hidden widths of imitation's ``BasicRewardNet`` on (s, a), inputs
+            normalised by ``RunningNorm`` (reference discriminator: 2 x 100 tanh).
+        disc_activation: ``"tanh"`` (reference) or ``"relu"``.
+        disc_lr: Adam learning rate of the discriminator (reference: 1e-3).
+        demo_batch_size: demonstration (and agent) samples per discriminator update; capped
+            by the rollout and the demonstrations available (the reference updates on a
+            whole iteration's agent samples against as many demonstration samples).
+        n_disc_updates_per_round: discriminator steps after each PPO rollout (reference: one
+            per policy iteration).
+    """
+
+    disc_hidden: tuple[int, ...] = (100, 100)
+    disc_activation: str = "tanh"
+    disc_lr: float = 1e-3
+    demo_batch_size: int = 2048
+    n_disc_updates_per_round: int = 1
+
+
+@dataclass
+class DiscTerm:
+    """One term of a weighted discriminator loss: ``coef * mean(w * BCE(logit, label))``.
+
+    ``real`` True: label 1 (BCE = softplus(-logit)); False: label 0 (softplus(logit)).
+    ``weights`` None means 1 for every row.
+    """
+
+    obs: np.ndarray
+    acts: np.ndarray
+    next_obs: np.ndarray
+    dones: np.ndarray
+    real: bool
+    coef: float = 1.0
+    weights: np.ndarray | None = None
+
+
+def weighted_disc_loss(logits: Sequence[torch.Tensor], terms: Sequence[DiscTerm]) -> torch.Tensor:
+    """Sum over terms of ``coef * mean(w * BCE)`` for each term's logits (real: label 1)."""
+    total = torch.zeros((), dtype=logits[0].dtype)
+    for lg, term in zip(logits, terms):
+        per = torch.nn.functional.softplus(-lg if term.real else lg)
+        if term.weights is not None:
+            per = per * torch.as_tensor(term.weights, dtype=per.dtype)
+        total = total + float(term.coef) * per.mean()
+    return total
+
+
+def make_weighted_gail_class():
+    """The GAIL subclass whose discriminator step is :func:`weighted_disc_loss` (lazy import
+    of imitation keeps module import light)."""
+    from imitation.algorithms.adversarial.gail import GAIL
+    from imitation.data import types
+
+    class WeightedGAIL(GAIL):
+        """imitation's GAIL with the discriminator loss replaced by weighted BCE terms.
+
+        ``term_fn(batch_size, gen)`` returns the terms of one update, given the agent samples
+        ``gen`` (a dict with obs/acts/next_obs/dones from the generator replay buffer).
+        Everything else (rollouts, replay buffer, the reward ``softplus(logit)`` given to
+        PPO, ``RunningNorm`` updates in training mode) is imitation's.
+        """
+
+        def __init__(self, *, term_fn: Callable[[int, dict], list[DiscTerm]],
+                     **kwargs: Any) -> None:
+            self._term_fn = term_fn
+            super().__init__(**kwargs)
+
+        def train_disc(self, *, expert_samples: Any = None,
+                       gen_samples: Any = None) -> dict[str, float]:
+            del expert_samples  # the terms bring their own demonstration samples
+            n = self.demo_batch_size
+            if gen_samples is None:
+                gen_samples = types.dataclass_quick_asdict(self._gen_replay_buffer.sample(n))
+            terms = self._term_fn(n, gen_samples)
+            cat = [np.concatenate([getattr(t, k) for t in terms])
+                   for k in ("obs", "acts", "next_obs", "dones")]
+            # one forward pass over all terms, as imitation's own step does
+            state, action, next_state, done = self.reward_train.preprocess(*cat)
+            logits = self.logits_expert_is_high(state, action, next_state, done)
+            sizes = [len(t.obs) for t in terms]
+            loss = weighted_disc_loss(torch.split(logits, sizes), terms)
+            self._disc_opt.zero_grad()
+            loss.backward()
+            self._disc_opt.step()
+            self._disc_step += 1
+            return {"disc_loss": float(loss.detach())}
+
+    return WeightedGAIL
+
+
+def basic_reward_net(cfg: AdversarialConfig, data: MethodInput):
+    """imitation's ``BasicRewardNet`` on (s, a) with ``RunningNorm`` inputs (the logits)."""
+    from imitation.rewards.reward_nets import BasicRewardNet
+    from imitation.util.networks import RunningNorm
+
+    if cfg.disc_activation not in ACTIVATIONS:
+        raise ValueError(f"disc_activation must be one of {sorted(ACTIVATIONS)}")
+    return BasicRewardNet(data.observation_space, data.action_space,
+                          normalize_input_layer=RunningNorm, hid_sizes=list(cfg.disc_hidden),
+                          activation=ACTIVATIONS[cfg.disc_activation])
+
+
+def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: Any,
+                    n_demo_rows: int, trainer_cls: type | None = None,
+                    **trainer_kwargs: Any) -> tuple[Any, dict[str, Any]]:
+    """Train imitation's GAIL (or ``trainer_cls``) with SB3 PPO within the env-step budget.
+
+    Returns (FitResult fields as a dict: policy, grad_steps, env_steps, info; the trainer).
+    """
+    from imitation.algorithms.adversarial.gail import GAIL
+    from imitation.util import logger as imit_logger
+    from imitation.util import networks
+
+    budget = env_budget(cfg, data)
+    sched = schedule(cfg, budget)
+    torch.manual_seed(data.seed)
+    venv = make_venv(data, sched.n_envs, data.seed)
+    ppo = make_ppo(cfg, venv, sched, data.seed)
+    reward_net = basic_reward_net(cfg, data)
+    batch = max(1, min(cfg.demo_batch_size, sched.rollout, n_demo_rows))
+    cls = trainer_cls or GAIL
+    with tempfile.TemporaryDirectory(prefix="noisyil-gail-") as tmp:
+        trainer = cls(
+            demonstrations=demonstrations, demo_batch_size=batch, venv=venv, gen_algo=ppo,
+            reward_net=reward_net, n_disc_updates_per_round=cfg.n_disc_updates_per_round,
+            disc_opt_kwargs={"lr": cfg.disc_lr}, gen_train_timesteps=sched.rollout,
+            custom_logger=imit_logger.configure(tmp, format_strs=[]),
+            allow_variable_horizon=cfg.horizon == "variable", **trainer_kwargs)
+        # the policy sees normalised observations; the discriminator's buffer stays raw
+        ppo.set_env(normalizer(trainer.venv_train, cfg))
+        disc_losses = []
+        for _ in range(sched.n_rounds):
+            trainer.train_gen(sched.rollout)
+            for _ in range(cfg.n_disc_updates_per_round):
+                with networks.training(trainer.reward_train):
+                    disc_losses.append(trainer.train_disc()["disc_loss"])
+    used = check_budget(ppo.num_timesteps, budget)
+    info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "demo_batch_size": batch,
+            "disc_loss_first": disc_losses[0], "disc_loss_last": disc_losses[-1],
+            "horizon": cfg.horizon}
+    grad = ppo_grad_steps(cfg, sched) + len(disc_losses)
+    return {"policy": SB3PolicyAdapter.from_model(ppo, data.action_space), "grad_steps": grad,
+            "env_steps": used, "info": info}, trainer

@@ -1,0 +1,338 @@
+"""2IWIL and IC-GAIL (Wu et al., ICML 2019, "Imitation Learning from Imperfect Demonstration").
+
+Both see the pairs, a confidence label r in {0, 1} (1: the pair comes from an eps = 0
+demonstration) revealed for ~20% of the pairs (``data.labelled``), and the environment.
+The paper (appendix A.3) follows section 5 of Wu et al. and their public code
+(kristery/Imitation-Learning-from-Imperfect-Demonstration); the facts used here come from it,
+the code does not.
+
+Discriminator convention (imitation's, see ``baselines/_interaction.py``): logit high =
+"real", label 1; the PPO reward is ``softplus(logit) = -log(1 - D)``.  The reference labels the
+agent 1 instead and rewards ``-log D_ref``: the same reward of a pair.
+
+2IWIL
+    1. A semi-supervised confidence classifier f(s, a) (2 x 40 tanh, dropout 0.5 after each
+       hidden layer, last layer scaled by 0.1 at init: the reference ``Classifier``) trained on
+       the labelled pairs plus the unlabelled rest with the logistic loss
+       l(z, y) = log(1 + exp(-y z)) and the unbiased risk estimator of Wu et al. (their
+       ``CULoss``), beta = n_u / (n_c + n_u)::
+
+           if the labelled mean confidence <= 0.5 (our case: few eps = 0 pairs):
+               R+ = E_c[r l(f, +1)]
+               R- = E_c[(1 - beta - r) l(f, -1)] + beta E_u[l(f, -1)]
+           else (symmetric):
+               R- = E_c[(1 - r) l(f, -1)]
+               R+ = E_c[(r - beta) l(f, +1)] + beta E_u[l(f, +1)]
+           risk = max(R+, 0) + max(R-, 0)        (the non-negative correction)
+
+       The products r * l are per pair, as the estimator is written; the reference's
+       ``SoftMarginLoss`` averages l over the batch before multiplying by r, which decouples
+       the two (a quirk we do not copy).  Adam 3e-4 with AMSGrad, labelled minibatch
+       min(128, n_c) and an unlabelled one n_u / n_c times as large, 25,000 steps (paper
+       profile; scaled down with the profile).  Inputs are standardised by the pairs' mean and
+       std (the reference feeds raw (s, a); an interpretation, ``classifier_standardize``).
+    2. Confidence of every pair: sigmoid(f) in eval mode (no dropout); labelled pairs keep
+       their label.
+    3. GAIL whose demonstration side of the discriminator loss is weighted by r / mean(r):
+       ``loss = mean_agent(softplus(logit)) + mean_demo((r / mean r) softplus(-logit))``.
+
+IC-GAIL
+    No classifier.  The unlabelled pairs are the real class; the fake class mixes the agent
+    with the labelled pairs reweighted by (1 - r), i.e. an estimate of the non-optimal part
+    of the demonstrations, with alpha = max(mean r over the labelled pairs, 0.7)
+    (the reference's ``pbound``)::
+
+        loss = mean_unlabelled(softplus(-logit))
+             + alpha mean_agent(softplus(logit))
+             + (1 - alpha) / (1 - mean r) mean_labelled((1 - r) softplus(logit))
+
+    At the optimum alpha p_agent + (1 - alpha) p_nonopt matches the demonstrations'
+    distribution, so the agent matches the optimal part.  With the Table 1 data (1 of 21
+    levels at eps = 0, mean r ~ 0.05) alpha sits at its 0.7 floor.
+
+Both use the shared GAIL plumbing (``WeightedGAIL``: imitation's trainer with this loss).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from baselines._interaction import (
+    AdversarialConfig,
+    DiscTerm,
+    configure_interaction,
+    demo_transitions,
+    make_weighted_gail_class,
+    pair_features,
+    run_adversarial,
+)
+from bench.methods import FitResult, Info, Method, MethodInput, register_method
+
+CLASSIFIER_STEPS_PAPER = 25_000  # the reference's iterations
+
+
+# --------------------------------------------------------------------------------------------
+# the semi-supervised confidence classifier
+
+
+class ConfidenceClassifier(torch.nn.Module):
+    """f(s, a) -> logit of "this pair is optimal": 2 x hidden tanh with dropout (reference)."""
+
+    def __init__(self, in_dim: int, hidden: int = 40, dropout: float = 0.5) -> None:
+        """Layers of the reference ``Classifier``; the output layer starts small."""
+        super().__init__()
+        self.net = torch.nn.Sequential(
+            torch.nn.Linear(in_dim, hidden), torch.nn.Tanh(), torch.nn.Dropout(dropout),
+            torch.nn.Linear(hidden, hidden), torch.nn.Tanh(), torch.nn.Dropout(dropout),
+            torch.nn.Linear(hidden, 1))
+        with torch.no_grad():
+            self.net[-1].weight.mul_(0.1)
+            self.net[-1].bias.zero_()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits, shape (n,)."""
+        return self.net(x).squeeze(-1)
+
+
+def cu_risk(logits_c: torch.Tensor, conf: torch.Tensor, logits_u: torch.Tensor, beta: float,
+            upper: bool, non_negative: bool = True) -> torch.Tensor:
+    """The unbiased confidence/unlabelled risk of Wu et al. with the logistic loss.
+
+    Args:
+        logits_c: classifier logits on labelled pairs; ``conf`` their confidences r.
+        logits_u: logits on unlabelled pairs.
+        beta: n_u / (n_c + n_u).
+        upper: True when most labelled pairs are confident (mean r > 0.5): the positive
+            class risk is then the one estimated through the unlabelled data.
+        non_negative: clamp each class risk at 0 (the non-negative correction).
+    """
+    softplus = torch.nn.functional.softplus
+    l_pos, l_neg = softplus(-logits_c), softplus(logits_c)  # l(f, +1), l(f, -1)
+    if upper:
+        neg = ((1.0 - conf) * l_neg).mean()
+        pos = ((conf - beta) * l_pos).mean() + beta * softplus(-logits_u).mean()
+    else:
+        pos = (conf * l_pos).mean()
+        neg = ((1.0 - beta - conf) * l_neg).mean() + beta * softplus(logits_u).mean()
+    if non_negative:
+        return torch.clamp(pos, min=0.0) + torch.clamp(neg, min=0.0)
+    return pos + neg
+
+
+@dataclass
+class ClassifierResult:
+    """The fitted classifier's confidence of every pair and training diagnostics."""
+
+    confidence: np.ndarray  # (n,) in [0, 1]; labelled pairs carry their labels
+    predicted: np.ndarray  # (n,) sigmoid(f) for every pair (labelled ones too)
+    steps: int
+    final_risk: float
+
+
+def train_confidence_classifier(features: np.ndarray, conf: np.ndarray, labelled: np.ndarray,
+                                *, steps: int, seed: int, lr: float = 3e-4,
+                                batch_size: int = 128, hidden: int = 40,
+                                dropout: float = 0.5, standardize: bool = True
+                                ) -> ClassifierResult:
+    """Fit :class:`ConfidenceClassifier` with :func:`cu_risk` (2IWIL step 1 and 2).
+
+    Args:
+        features: (n, d) pair features; ``conf`` (n,) with NaN where unlabelled;
+            ``labelled`` (n,) bool mask.
+        steps: optimiser steps; each draws (with replacement) min(batch_size, n_c) labelled
+            pairs and n_u / n_c times as many unlabelled ones, as the reference does.
+    """
+    labelled = np.asarray(labelled, bool)
+    if labelled.sum() == 0 or (~labelled).sum() == 0:
+        raise ValueError("the confidence classifier needs labelled and unlabelled pairs, got "
+                         f"{int(labelled.sum())} labelled of {len(labelled)}")
+    x = np.asarray(features, np.float32)
+    if standardize:
+        mean, std = x.mean(0), x.std(0)
+        x = (x - mean) / np.where(std > 1e-6, std, 1.0)
+    xc, xu = torch.as_tensor(x[labelled]), torch.as_tensor(x[~labelled])
+    rc = torch.as_tensor(np.asarray(conf, np.float32)[labelled])
+    n_c, n_u = len(xc), len(xu)
+    beta = n_u / (n_c + n_u)
+    upper = float(rc.mean()) > 0.5
+    gen = torch.Generator().manual_seed(int(seed))
+    torch.manual_seed(int(seed))  # dropout masks come from the global generator
+    model = ConfidenceClassifier(x.shape[1], hidden, dropout)
+    opt = torch.optim.Adam(model.parameters(), lr=lr, amsgrad=True)
+    b_c = min(batch_size, n_c)
+    b_u = max(1, int(b_c / n_c * n_u))
+    risk = torch.zeros(())
+    model.train()
+    for _ in range(int(steps)):
+        ic = torch.randint(n_c, (b_c,), generator=gen)
+        iu = torch.randint(n_u, (b_u,), generator=gen)
+        risk = cu_risk(model(xc[ic]), rc[ic], model(xu[iu]), beta, upper)
+        opt.zero_grad()
+        risk.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        pred = torch.sigmoid(model(torch.as_tensor(x))).double().numpy()
+    out = pred.copy()
+    out[labelled] = np.asarray(conf, np.float64)[labelled]
+    return ClassifierResult(out, pred, int(steps), float(risk.detach()))
+
+
+# --------------------------------------------------------------------------------------------
+# 2IWIL
+
+
+@dataclass(frozen=True)
+class IWILConfig(AdversarialConfig):
+    """2IWIL: shared interaction/discriminator settings plus the confidence classifier's.
+
+    Attributes:
+        classifier_steps: optimiser steps (reference 25,000; scaled with the profile).
+        classifier_lr: Adam (AMSGrad) learning rate (reference 3e-4).
+        classifier_batch_size: labelled minibatch (reference min(128, n_c)).
+        classifier_hidden: hidden width (reference 40), two tanh layers.
+        classifier_dropout: dropout after each hidden layer (reference 0.5).
+        classifier_standardize: standardise the (s, a) inputs (ours; the reference: raw).
+    """
+
+    classifier_steps: int = CLASSIFIER_STEPS_PAPER
+    classifier_lr: float = 3e-4
+    classifier_batch_size: int = 128
+    classifier_hidden: int = 40
+    classifier_dropout: float = 0.5
+    classifier_standardize: bool = True
+
+
+def _rows(data: MethodInput, idx: np.ndarray) -> dict[str, np.ndarray]:
+    ends = np.zeros(len(data.actions), bool)
+    ends[np.asarray(data.episode_starts)[1:] - 1] = True
+    ends[-1] = True
+    return {"obs": np.asarray(data.observations[idx], np.float32),
+            "acts": np.asarray(data.actions[idx]),
+            "next_obs": np.asarray(data.next_observations[idx], np.float32),
+            "dones": ends[idx]}
+
+
+def _agent_term(gen: dict, coef: float) -> DiscTerm:
+    return DiscTerm(np.asarray(gen["obs"]), np.asarray(gen["acts"]), np.asarray(gen["next_obs"]),
+                    np.asarray(gen["dones"]), real=False, coef=coef)
+
+
+@register_method
+class TwoIWIL(Method):
+    """2IWIL: confidence classifier, then GAIL with confidence-weighted demonstrations."""
+
+    name = "2iwil"
+    description = ("2IWIL (Wu et al. 2019): semi-supervised confidence classifier, then GAIL "
+                   "weighting demonstrations by r / mean(r)")
+    kind: ClassVar[str] = "imitation"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
+    Config: ClassVar[type] = IWILConfig
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> IWILConfig:
+        """Profile budget for PPO and the classifier, then the cell's overrides."""
+        return configure_interaction(IWILConfig, profile, overrides,
+                                     {"classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)})
+
+    def fit(self, data: MethodInput) -> FitResult:
+        """Classifier, then weighted GAIL within the env-step budget."""
+        cfg = self.config
+        feats = pair_features(data.observations, data.actions, data.action_space)
+        clf = train_confidence_classifier(
+            feats, data.confidence, data.labelled, steps=cfg.classifier_steps, seed=data.seed,
+            lr=cfg.classifier_lr, batch_size=cfg.classifier_batch_size,
+            hidden=cfg.classifier_hidden, dropout=cfg.classifier_dropout,
+            standardize=cfg.classifier_standardize)
+        conf = clf.confidence
+        z = float(conf.mean())
+        if z <= 0:
+            raise ValueError("2IWIL: every confidence is 0, nothing to imitate")
+        weights = conf / z
+        rng = np.random.default_rng(np.random.SeedSequence([data.seed, 21]))
+        n_pairs = len(data.actions)
+
+        def terms(n: int, gen: dict) -> list[DiscTerm]:
+            idx = rng.integers(n_pairs, size=n)
+            d = _rows(data, idx)
+            return [_agent_term(gen, 1.0),
+                    DiscTerm(d["obs"], d["acts"], d["next_obs"], d["dones"], real=True,
+                             weights=weights[idx])]
+
+        out, _ = run_adversarial(cfg, data, demo_transitions(data), n_pairs,
+                                 make_weighted_gail_class(), term_fn=terms)
+        lab = np.asarray(data.labelled, bool)
+        out["grad_steps"] += clf.steps
+        out["info"].update(classifier_steps=clf.steps, classifier_risk=clf.final_risk,
+                           mean_confidence=z,
+                           mean_predicted_unlabelled=float(clf.predicted[~lab].mean()),
+                           n_labelled=int(lab.sum()))
+        return FitResult(**out)
+
+
+# --------------------------------------------------------------------------------------------
+# IC-GAIL
+
+
+@dataclass(frozen=True)
+class ICGAILConfig(AdversarialConfig):
+    """IC-GAIL: shared settings plus the lower bound of alpha.
+
+    Attributes:
+        alpha_floor: alpha = max(mean labelled confidence, alpha_floor) (reference 0.7).
+    """
+
+    alpha_floor: float = 0.7
+
+
+@register_method
+class ICGAIL(Method):
+    """IC-GAIL: unlabelled data real; agent mixed with (1 - r)-weighted labelled data fake."""
+
+    name = "ic-gail"
+    description = ("IC-GAIL (Wu et al. 2019): unlabelled demos vs agent mixed with "
+                   "non-optimality-weighted labelled demos, alpha = max(mean r, 0.7)")
+    kind: ClassVar[str] = "imitation"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
+    Config: ClassVar[type] = ICGAILConfig
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> ICGAILConfig:
+        """Defaults with the profile's env-step budget, then the cell's overrides."""
+        return configure_interaction(ICGAILConfig, profile, overrides)
+
+    def fit(self, data: MethodInput) -> FitResult:
+        """Adversarial training with IC-GAIL's loss within the env-step budget."""
+        cfg = self.config
+        lab = np.asarray(data.labelled, bool)
+        lab_idx, unl_idx = np.flatnonzero(lab), np.flatnonzero(~lab)
+        if len(lab_idx) == 0 or len(unl_idx) == 0:
+            raise ValueError("IC-GAIL needs labelled and unlabelled pairs, got "
+                             f"{len(lab_idx)} labelled of {len(lab)}")
+        r = np.asarray(data.confidence, np.float64)[lab_idx]
+        mean_r = float(r.mean())
+        alpha = max(mean_r, cfg.alpha_floor)
+        # all labelled pairs optimal: no non-optimal part to subtract
+        nonopt_coef = 0.0 if mean_r >= 1.0 else (1.0 - alpha) / (1.0 - mean_r)
+        rng = np.random.default_rng(np.random.SeedSequence([data.seed, 22]))
+
+        def terms(n: int, gen: dict) -> list[DiscTerm]:
+            iu = unl_idx[rng.integers(len(unl_idx), size=n)]
+            pick = rng.integers(len(lab_idx), size=n)
+            du, dl = _rows(data, iu), _rows(data, lab_idx[pick])
+            out = [DiscTerm(du["obs"], du["acts"], du["next_obs"], du["dones"], real=True),
+                   _agent_term(gen, alpha)]
+            if nonopt_coef > 0:
+                out.append(DiscTerm(dl["obs"], dl["acts"], dl["next_obs"], dl["dones"],
+                                    real=False, coef=nonopt_coef, weights=1.0 - r[pick]))
+            return out
+
+        out, _ = run_adversarial(cfg, data, demo_transitions(data, unl_idx), len(unl_idx),
+                                 make_weighted_gail_class(), term_fn=terms)
+        out["info"].update(alpha=alpha, mean_labelled_confidence=mean_r,
+                           n_labelled=len(lab_idx))
+        return FitResult(**out)

@@ -1,0 +1,305 @@
+"""DRIL (Brantley, Sun & Henaff, ICLR 2020): disagreement-regularised imitation learning.
+
+Not in imitation; built from parts, following the facts of the reference code the paper used
+(xkianteb/dril, ``--default_experiment_params continous-control``); its code does not carry
+over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
+
+1. Ensemble: 5 BC policies, each on its own bootstrap resample of the demonstrations (the
+   reference's ``sample_w_replace``), 2 x 512 ReLU, Adam 2.5e-4, minibatch 100 (reference
+   values), trained with the project's batched trainer (``bcnd``; a Gaussian head with a
+   state-independent std, whose mean fit is the reference's MSE regression up to a per-dim
+   scale).  Epochs: ``ensemble_epochs`` (the reference runs up to 2,001 with early stopping
+   on a held-out split; we spend a fixed, profile-scaled number).
+2. Disagreement cost at the agent's (s, a): the variance over members of their prediction
+   projected on the action, ``c(s, a) = a^T Cov_k[mu_k(s)] a`` with member means and the
+   action clipped to the bounds and the sample covariance (ddof 1), as the reference
+   computes it for Box actions; for Discrete actions ``Var_k[pi_k(a|s)]`` (the paper's
+   definition, which the reference's one-hot quadratic form equals).
+3. Clipping: q = the 98th percentile of c on the demonstration pairs; reward +1 where
+   c <= q (cost -1) and -1 elsewhere (cost +1).
+4. PPO on that reward (imitation's ``RewardVecEnvWrapper``), reward scaled by a running std
+   of the discounted return (``VecNormalize``; the reference divides by the same).  The
+   policy starts from BC on the demonstrations (the reference's warm start: MSE of the
+   policy mean against the action, both clipped, Adam 2.5e-4, minibatch 100) and after every
+   PPO minibatch step takes one BC minibatch step (its own Adam, reset after the warm start,
+   as the reference's ``bc_update`` with ``num_dril_bc_train_epoch`` = 1).  The reference
+   does not normalise observations (``use_obs_norm`` off), so ``normalize_obs`` defaults
+   to False here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+
+from baselines._interaction import (
+    InteractionConfig,
+    SB3PolicyAdapter,
+    check_budget,
+    configure_interaction,
+    env_budget,
+    make_ppo,
+    make_venv,
+    ppo_grad_steps,
+    reward_venv,
+    schedule,
+)
+from bcnd import BCND, BCNDConfig, EnsemblePolicy
+from bench.methods import FitResult, Info, Method, MethodInput, register_method
+
+ENSEMBLE_EPOCHS_PAPER = 100
+WARM_START_EPOCHS_PAPER = 100
+
+
+@dataclass(frozen=True)
+class DRILConfig(InteractionConfig):
+    """DRIL: ensemble, cost clipping, BC regularisation, plus the shared PPO settings.
+
+    Attributes:
+        n_members: ensemble size (5).
+        ensemble_hidden: member widths (2 x 512), ``ensemble_activation`` ReLU.
+        ensemble_lr: Adam learning rate of the members (2.5e-4).
+        ensemble_batch_size: member minibatch (100).
+        ensemble_epochs: passes over each bootstrap sample (paper profile 100, scaled).
+        quantile: the clipping quantile of the demonstrations' cost (0.98).
+        bc_lr: Adam learning rate of the policy's BC steps (2.5e-4).
+        bc_batch_size: BC minibatch (100).
+        warm_start_epochs: BC epochs before RL (paper profile 100, scaled; 0: none).
+        bc_steps_per_ppo_step: BC minibatch steps after each PPO minibatch step (1).
+    """
+
+    n_members: int = 5
+    ensemble_hidden: tuple[int, ...] = (512, 512)
+    ensemble_activation: str = "relu"
+    ensemble_lr: float = 2.5e-4
+    ensemble_batch_size: int = 100
+    ensemble_epochs: int = ENSEMBLE_EPOCHS_PAPER
+    quantile: float = 0.98
+    bc_lr: float = 2.5e-4
+    bc_batch_size: int = 100
+    warm_start_epochs: int = WARM_START_EPOCHS_PAPER
+    bc_steps_per_ppo_step: int = 1
+    normalize_obs: bool = False
+    normalize_reward: bool = True
+
+
+# --------------------------------------------------------------------------------------------
+# ensemble, cost, reward
+
+
+def fit_bootstrap_ensemble(obs: np.ndarray, acts: np.ndarray, action_space: gym.Space,
+                           cfg: DRILConfig, seed: int) -> list[EnsemblePolicy]:
+    """``cfg.n_members`` BC policies, each on its own bootstrap resample (one batched fit)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 41]))
+    n = len(obs)
+    samples = [rng.integers(n, size=n) for _ in range(cfg.n_members)]
+    bc_cfg = BCNDConfig.bc_single(hidden_sizes=tuple(cfg.ensemble_hidden),
+                                  activation=cfg.ensemble_activation,
+                                  learning_rate=cfg.ensemble_lr,
+                                  batch_size=cfg.ensemble_batch_size,
+                                  epochs=cfg.ensemble_epochs, seed=seed)
+    trainer = BCND(bc_cfg, action_space=action_space)
+    return trainer.fit_many([(obs[i], acts[i]) for i in samples],
+                            seeds=[seed * 1000 + k for k in range(cfg.n_members)])
+
+
+class DisagreementCost:
+    """c(s, a): the ensemble's disagreement at (s, a) (module docstring, step 2)."""
+
+    def __init__(self, members: list[EnsemblePolicy], action_space: gym.Space) -> None:
+        """``members``: the fitted BC policies (one member each)."""
+        if len(members) < 2:
+            raise ValueError("a disagreement needs at least two ensemble members")
+        self.members = members
+        self.action_space = action_space
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+
+    def __call__(self, obs: np.ndarray, acts: np.ndarray) -> np.ndarray:
+        """(n,) costs for observations (n, d) and actions (n, ...)."""
+        obs = np.asarray(obs, np.float32)
+        if self.discrete:
+            probs = np.exp(np.stack([m.member_log_probs(obs, acts)[0] for m in self.members]))
+            return probs.var(axis=0, ddof=1)
+        # member means, clipped to the bounds by EnsemblePolicy.act (as the reference clamps)
+        preds = np.stack([m.act(obs, deterministic=True) for m in self.members]
+                         ).astype(np.float64).reshape(len(self.members), len(obs), -1)
+        a = np.clip(np.asarray(acts, np.float64).reshape(len(obs), -1),
+                    self.action_space.low.reshape(-1), self.action_space.high.reshape(-1))
+        proj = ((preds - preds.mean(0)) * a[None]).sum(-1)  # (K, n): (mu_k - mu_bar) . a
+        return (proj ** 2).sum(0) / (len(self.members) - 1)  # a^T Cov a, ddof 1
+
+    def batched(self, obs: np.ndarray, acts: np.ndarray, chunk: int = 16384) -> np.ndarray:
+        """:meth:`__call__` in chunks (the demonstrations can be large)."""
+        return np.concatenate([self(obs[i:i + chunk], acts[i:i + chunk])
+                               for i in range(0, len(obs), chunk)])
+
+
+class DRILReward:
+    """``reward_fn(obs, acts, next_obs, dones)``: +1 where the cost is within the threshold
+    (the demonstrations' 98th percentile), else -1; scored at (s_t, a_t)."""
+
+    def __init__(self, cost: DisagreementCost, threshold: float) -> None:
+        """``threshold``: the clipping quantile of the demonstrations' cost."""
+        self.cost = cost
+        self.threshold = float(threshold)
+
+    def __call__(self, obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray,
+                 dones: np.ndarray) -> np.ndarray:
+        del next_obs, dones
+        return np.where(self.cost(obs, acts) <= self.threshold, 1.0, -1.0).astype(np.float32)
+
+
+def clipped_reward(members: list[EnsemblePolicy], obs: np.ndarray, acts: np.ndarray,
+                   action_space: gym.Space, quantile: float) -> DRILReward:
+    """The DRIL reward with its threshold measured on the demonstrations (obs, acts)."""
+    cost = DisagreementCost(members, action_space)
+    return DRILReward(cost, float(np.quantile(cost.batched(obs, acts), quantile)))
+
+
+# --------------------------------------------------------------------------------------------
+# PPO with interleaved behavioural cloning
+
+
+def bc_loss(policy: Any, obs: torch.Tensor, acts: torch.Tensor, action_space: gym.Space
+            ) -> torch.Tensor:
+    """The reference's BC loss on the SB3 policy: MSE of the clipped mean (Box) or
+    cross-entropy (Discrete)."""
+    dist = policy.get_distribution(obs).distribution
+    if isinstance(action_space, gym.spaces.Discrete):
+        target = acts.long().reshape(-1) - int(action_space.start)
+        return torch.nn.functional.cross_entropy(dist.logits, target)
+    low = torch.as_tensor(action_space.low.reshape(-1), dtype=torch.float32)
+    high = torch.as_tensor(action_space.high.reshape(-1), dtype=torch.float32)
+    mean = torch.clamp(dist.mean.reshape(len(obs), -1), low, high)
+    target = torch.clamp(acts.float().reshape(len(obs), -1), low, high)
+    return torch.nn.functional.mse_loss(mean, target)
+
+
+class BCRegularizedPPO(PPO):
+    """SB3 PPO that takes BC minibatch steps on the demonstrations after every PPO step.
+
+    The hook wraps the policy optimiser's ``step`` for the duration of :meth:`train`, so each
+    of PPO's minibatch updates is followed by ``bc_steps_per_ppo_step`` BC updates of the
+    same policy with a separate Adam (the reference's interleaving).
+    """
+
+    def setup_bc(self, obs: np.ndarray, acts: np.ndarray, action_space: gym.Space, lr: float,
+                 batch_size: int, steps_per_ppo_step: int, seed: int) -> None:
+        """Demonstrations and settings of the BC steps (call before ``learn``)."""
+        self._bc_obs = np.asarray(obs, np.float32)
+        self._bc_acts = np.asarray(acts)
+        self._bc_space = action_space
+        self._bc_lr = float(lr)
+        self._bc_batch = int(batch_size)
+        self._bc_per_step = int(steps_per_ppo_step)
+        self._bc_rng = np.random.default_rng(np.random.SeedSequence([seed, 43]))
+        self.bc_grad_steps = 0
+        self.reset_bc_optimizer()
+
+    def reset_bc_optimizer(self) -> None:
+        """A fresh Adam for the BC steps (the reference resets it after the warm start)."""
+        self._bc_opt = torch.optim.Adam(self.policy.parameters(), lr=self._bc_lr)
+
+    def _demo_batch(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        # the policy sees observations through VecNormalize (a no-op when norm_obs is off)
+        obs = self.get_env().normalize_obs(self._bc_obs[idx])
+        return torch.as_tensor(np.asarray(obs, np.float32)), torch.as_tensor(self._bc_acts[idx])
+
+    def bc_step(self, idx: np.ndarray) -> float:
+        """One BC update on the demonstration rows ``idx``."""
+        obs, acts = self._demo_batch(idx)
+        loss = bc_loss(self.policy, obs, acts, self._bc_space)
+        self._bc_opt.zero_grad()
+        loss.backward()
+        self._bc_opt.step()
+        self.bc_grad_steps += 1
+        return float(loss.detach())
+
+    def warm_start(self, epochs: int) -> float | None:
+        """``epochs`` shuffled passes of BC over the demonstrations; returns the last loss."""
+        self.policy.set_training_mode(True)
+        loss = None
+        n = len(self._bc_obs)
+        for _ in range(int(epochs)):
+            perm = self._bc_rng.permutation(n)
+            for i in range(0, n, self._bc_batch):
+                loss = self.bc_step(perm[i:i + self._bc_batch])
+        self.reset_bc_optimizer()
+        return loss
+
+    def train(self) -> None:
+        """PPO's update with the BC steps interleaved after each minibatch step."""
+        opt = self.policy.optimizer
+        n = len(self._bc_obs)
+
+        def step(*args: Any, **kwargs: Any) -> Any:
+            out = type(opt).step(opt, *args, **kwargs)
+            for _ in range(self._bc_per_step):
+                self.bc_step(self._bc_rng.integers(n, size=min(self._bc_batch, n)))
+            return out
+
+        opt.step = step  # shadows the class method on this instance only
+        try:
+            super().train()
+        finally:
+            del opt.step
+
+
+@register_method
+class DRIL(Method):
+    """DRIL: PPO on the clipped ensemble-disagreement cost with interleaved BC."""
+
+    name = "dril"
+    description = ("DRIL (Brantley et al. 2020): bootstrap BC ensemble, +-1 disagreement cost "
+                   "clipped at the demos' 98th percentile, PPO + interleaved BC")
+    kind: ClassVar[str] = "imitation"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.ENV})
+    Config: ClassVar[type] = DRILConfig
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> DRILConfig:
+        """Profile budget for PPO, the ensemble and the warm start, then the overrides."""
+        return configure_interaction(DRILConfig, profile, overrides,
+                                     {"ensemble_epochs": (ENSEMBLE_EPOCHS_PAPER, 1),
+                                      "warm_start_epochs": (WARM_START_EPOCHS_PAPER, 1)})
+
+    def fit(self, data: MethodInput) -> FitResult:
+        """Ensemble, threshold, warm start, then PPO + BC within the env-step budget."""
+        cfg = self.config
+        obs = np.asarray(data.observations, np.float32)
+        acts = np.asarray(data.actions)
+        torch.manual_seed(data.seed)
+        members = fit_bootstrap_ensemble(obs, acts, data.action_space, cfg, data.seed)
+        reward = clipped_reward(members, obs, acts, data.action_space, cfg.quantile)
+        budget = env_budget(cfg, data)
+        sched = schedule(cfg, budget)
+        venv = make_venv(data, sched.n_envs, data.seed)
+        env = reward_venv(venv, reward, cfg)
+        ppo = make_ppo(cfg, env, sched, data.seed, cls=BCRegularizedPPO)
+        ppo.setup_bc(obs, acts, data.action_space, cfg.bc_lr, cfg.bc_batch_size,
+                     cfg.bc_steps_per_ppo_step, data.seed)
+        if cfg.normalize_obs:
+            # start the policy's observation statistics at the demonstrations', so the
+            # warm-started policy is not shifted by the first rollouts' statistics
+            rms = env.obs_rms
+            rms.mean, rms.var, rms.count = obs.mean(0), obs.var(0), float(len(obs))
+        warm_loss = ppo.warm_start(cfg.warm_start_epochs)
+        warm_steps = ppo.bc_grad_steps
+        ppo.learn(total_timesteps=sched.env_steps)
+        used = check_budget(ppo.num_timesteps, budget)
+        member_steps = sum(m.total_member_grad_steps for m in members)
+        grad = member_steps + ppo.bc_grad_steps + ppo_grad_steps(cfg, sched)
+        demo_cost = reward.cost.batched(obs, acts)
+        info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "horizon": cfg.horizon,
+                "threshold": reward.threshold,
+                "demo_reward_positive": float((demo_cost <= reward.threshold).mean()),
+                "warm_start_loss": warm_loss, "warm_start_steps": warm_steps,
+                "interleaved_bc_steps": ppo.bc_grad_steps - warm_steps,
+                "ensemble_member_steps": member_steps}
+        return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
+                         env_steps=used, info=info)

@@ -1,0 +1,50 @@
+"""GAIL (Ho & Ermon 2016) on all noisy demonstrations, no screening (Table 1's GAIL column).
+
+imitation 1.0.1's ``GAIL`` with a ``BasicRewardNet`` discriminator on (s, a) (inputs
+normalised by ``RunningNorm``) and SB3 PPO as the generator; shared plumbing, PPO settings,
+the variable-horizon choice and the discriminator convention are in
+``baselines/_interaction.py``.
+
+Discriminator convention (imitation's): logit high = demonstration (label 1), agent label 0;
+the PPO reward is ``-log(1 - D) = softplus(logit)``, so demo-like pairs are rewarded more.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from baselines._interaction import (
+    AdversarialConfig,
+    configure_interaction,
+    demo_transitions,
+    run_adversarial,
+)
+from bench.methods import FitResult, Info, Method, MethodInput, register_method
+
+
+@dataclass(frozen=True)
+class GAILConfig(AdversarialConfig):
+    """GAIL's settings: exactly the shared interaction and discriminator settings."""
+
+
+@register_method
+class GAILMethod(Method):
+    """GAIL with imitation's trainer; every demonstration pair is treated as expert."""
+
+    name = "gail"
+    description = "GAIL (imitation + SB3 PPO) on all noisy demonstrations, no screening"
+    kind: ClassVar[str] = "imitation"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.ENV})
+    Config: ClassVar[type] = GAILConfig
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> GAILConfig:
+        """Defaults with the profile's env-step budget, then the cell's overrides."""
+        return configure_interaction(GAILConfig, profile, overrides)
+
+    def fit(self, data: MethodInput) -> FitResult:
+        """Adversarial training within ``data.env_step_budget`` env steps."""
+        demos = demo_transitions(data)
+        out, _ = run_adversarial(self.config, data, demos, len(demos))
+        return FitResult(**out)

@@ -1,0 +1,513 @@
+"""Offline-RL references on d3rlpy 2.6.1: TD3+BC, IQL, CQL, BC (Box); BC, CQL (Discrete).
+
+These are *references*, not the paper's imitation methods.  The offline-RL ones (``td3bc``,
+``iql``, ``cql``, ``discrete-cql``) declare ``Info.REWARDS`` and so train on the true
+environment rewards the imitation methods never see; d3rlpy's BC (``d3rlpy-bc``,
+``discrete-bc``) never reads rewards and declares pairs only, so its records say so.  Each
+
+- builds a d3rlpy ``MDPDataset`` from the :class:`~bench.methods.MethodInput` arrays with the
+  action space given explicitly (:func:`bench.convert.arrays_to_mdp_dataset`; d3rlpy would
+  otherwise call a Box dataset whose actions happen to be integers, e.g. ``zero`` noise at
+  eps = 1, DISCRETE);
+- seeds d3rlpy (Python, NumPy and torch global generators: d3rlpy's minibatch sampler draws
+  from NumPy's global generator) from ``data.seed`` right before building anything;
+- trains for ``grad_steps`` gradient steps (the profile's ``offline_steps``) with d3rlpy's
+  logging switched off (:class:`d3rlpy.logging.NoopAdapterFactory`: nothing is written to the
+  working tree) and without d3rlpy's evaluators (they reset environments unseeded; the
+  harness evaluates the returned policy itself with seeded episodes);
+- returns a :class:`D3rlpyPolicy` wrapping ``algo.predict``.
+
+Where the paper-profile numbers come from (d3rlpy repository, ``reproductions/offline/*.py``
+of the 2.x scripts, which are not shipped in the wheel; the algorithm-config defaults of the
+installed 2.6.1 are quoted where no script exists): see each config's docstring.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from bench.methods import FitResult, Info, Method, MethodConfig, MethodInput, register_method
+
+MAX_STEPS_PER_EPOCH = 10_000  # d3rlpy's default; it prints one log line per epoch
+
+
+@dataclass(frozen=True)
+class _D3rlpyConfig(MethodConfig):
+    """Fields every d3rlpy reference shares.
+
+    Attributes:
+        grad_steps: gradient steps to run (the profile's ``offline_steps``; 500,000 in
+            d3rlpy's MuJoCo reproductions).
+        hidden_units: hidden layers of every network (d3rlpy's default encoder: 256, 256).
+        device: d3rlpy/torch device string, e.g. ``"cpu:0"`` or ``"cuda:0"``.
+    """
+
+    grad_steps: int = 500_000
+    hidden_units: tuple[int, ...] = (256, 256)
+    device: str = "cpu:0"
+
+    def __post_init__(self) -> None:
+        # JSON round trips (records, overrides) hand back lists; keep the config hashable
+        object.__setattr__(self, "hidden_units", tuple(int(u) for u in self.hidden_units))
+        if not isinstance(self.grad_steps, int) or self.grad_steps < 1:
+            raise ValueError(f"grad_steps must be a positive integer, got {self.grad_steps!r}")
+        if not self.hidden_units or min(self.hidden_units) < 1:
+            raise ValueError(f"hidden_units must be positive widths, got {self.hidden_units!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (tuples become lists), as records store it."""
+        out = dataclasses.asdict(self)
+        out["hidden_units"] = list(self.hidden_units)
+        return out
+
+
+@dataclass(frozen=True)
+class TD3PlusBCSettings(_D3rlpyConfig):
+    """TD3+BC (Fujimoto & Gu 2021).
+
+    Every value is d3rlpy's ``reproductions/offline/td3_plus_bc.py`` (2.x): actor and critic
+    learning rates 3e-4, batch 256, target smoothing sigma 0.2 / clip 0.5, alpha 2.5, actor
+    update every 2 critic updates, ``StandardObservationScaler``, 500,000 steps.  gamma, tau
+    and the two critics are TD3PlusBCConfig defaults of d3rlpy 2.6.1 (the script leaves
+    them), as is the 256-256 encoder.
+    """
+
+    actor_learning_rate: float = 3e-4
+    critic_learning_rate: float = 3e-4
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    n_critics: int = 2
+    target_smoothing_sigma: float = 0.2
+    target_smoothing_clip: float = 0.5
+    alpha: float = 2.5
+    update_actor_interval: int = 2
+    standardize_observations: bool = True
+
+
+@dataclass(frozen=True)
+class IQLSettings(_D3rlpyConfig):
+    """Implicit Q-Learning (Kostrikov et al. 2022).
+
+    From d3rlpy's ``reproductions/offline/iql.py`` (2.x): actor and critic learning rates
+    3e-4, batch 256, expectile 0.7, weight temperature 3.0, max weight 100, rewards scaled by
+    ``ReturnBasedRewardScaler(multiplier=1000)`` (r * 1000 / (max return - min return) over
+    the dataset's episodes, as in the IQL paper's locomotion setting) and a cosine-annealed
+    actor learning rate over the whole run (the script's T_max = n_steps = 500,000; here
+    T_max = ``grad_steps``).  gamma, tau and the two critics are IQLConfig defaults.
+
+    That script does *not* standardise observations (neither does the IQL paper's code), so
+    ``standardize_observations`` defaults to False here; set it True to standardise with
+    ``StandardObservationScaler`` like TD3+BC.
+    """
+
+    actor_learning_rate: float = 3e-4
+    critic_learning_rate: float = 3e-4
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    n_critics: int = 2
+    expectile: float = 0.7
+    weight_temp: float = 3.0
+    max_weight: float = 100.0
+    reward_multiplier: float = 1000.0
+    cosine_actor_lr: bool = True
+    standardize_observations: bool = False
+
+
+@dataclass(frozen=True)
+class CQLSettings(_D3rlpyConfig):
+    """Conservative Q-Learning (Kumar et al. 2020), continuous actions (SAC-based).
+
+    From d3rlpy's ``reproductions/offline/cql.py`` (2.x): actor lr 1e-4, critic lr 3e-4,
+    temperature lr 1e-4, three hidden layers of 256 for actor and critic, batch 256, 10
+    sampled actions, a fixed conservative coefficient (``alpha_learning_rate`` 0, so the
+    Lagrangian alpha stays at its initial 1.0) and ``conservative_weight`` 10.0 for the D4RL
+    ``medium`` datasets, 5.0 for every other one.  Our noisy-expert data is not a ``medium``
+    dataset, so 5.0 (also CQLConfig's default).  No observation scaler (the script uses none).
+    d3rlpy's history holds two 2.x versions of this script; the other uses 256-256 layers and
+    a Lagrangian alpha (lr 3e-4, threshold 10, initial e); the fixed-weight one is used here
+    because later forks of d3rlpy's scripts carry it (the newest seen).  CQL costs ~130 ms
+    per step on one CPU core here, so 500,000 steps take ~18 hours per cell.
+    """
+
+    hidden_units: tuple[int, ...] = (256, 256, 256)
+    actor_learning_rate: float = 1e-4
+    critic_learning_rate: float = 3e-4
+    temp_learning_rate: float = 1e-4
+    alpha_learning_rate: float = 0.0
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    n_critics: int = 2
+    initial_temperature: float = 1.0
+    initial_alpha: float = 1.0
+    alpha_threshold: float = 10.0
+    conservative_weight: float = 5.0
+    n_action_samples: int = 10
+    standardize_observations: bool = False
+
+
+@dataclass(frozen=True)
+class BCSettings(_D3rlpyConfig):
+    """d3rlpy's BC (deterministic policy, mean-squared error).
+
+    d3rlpy ships no BC reproduction script, so these are BCConfig defaults of d3rlpy 2.6.1:
+    learning rate 1e-3, batch 100, deterministic policy, 256-256 encoder, no observation
+    scaler.  (This project's own plain BC is ``bc-single``; ``bc-clean`` is the oracle.)
+    """
+
+    learning_rate: float = 1e-3
+    batch_size: int = 100
+    policy_type: str = "deterministic"
+    standardize_observations: bool = False
+
+
+@dataclass(frozen=True)
+class DiscreteBCSettings(_D3rlpyConfig):
+    """d3rlpy's DiscreteBC (cross-entropy with an L2 penalty ``beta`` on the logits).
+
+    No reproduction script exists; DiscreteBCConfig defaults of d3rlpy 2.6.1: learning rate
+    1e-3, batch 100, beta 0.5, 256-256 encoder, no observation scaler.
+    """
+
+    learning_rate: float = 1e-3
+    batch_size: int = 100
+    beta: float = 0.5
+    standardize_observations: bool = False
+
+
+@dataclass(frozen=True)
+class DiscreteCQLSettings(_D3rlpyConfig):
+    """DiscreteCQL (Double DQN + the CQL(H) penalty).
+
+    d3rlpy's only DiscreteCQL reproduction is Atari (pixel scaler, 4-frame stack, 200-quantile
+    QR head, reward clipping, lr 5e-5, alpha 4.0, target update every 2,000 steps), which
+    does not transfer to 4-8 dimensional vector observations; these are DiscreteCQLConfig
+    defaults of d3rlpy 2.6.1 instead: learning rate 6.25e-5, batch 32, gamma 0.99, one
+    mean Q-function, target network copied every 8,000 steps, alpha 1.0, 256-256 encoder.
+    With the ``quick`` profile's 20,000 steps the target network is copied only twice;
+    override ``target_update_interval`` for short runs.
+    """
+
+    learning_rate: float = 6.25e-5
+    batch_size: int = 32
+    gamma: float = 0.99
+    n_critics: int = 1
+    target_update_interval: int = 8000
+    alpha: float = 1.0
+    standardize_observations: bool = False
+
+
+class D3rlpyPolicy:
+    """A trained d3rlpy algorithm behind the harness's ``act`` interface.
+
+    Box: float32 (n, A) actions clipped to the action bounds.  Discrete: int64 (n,) actions
+    (d3rlpy's indices shifted back by ``action_space.start``).
+    """
+
+    def __init__(self, algo: Any, action_space: gym.Space) -> None:
+        self.algo = algo
+        self.action_space = action_space
+        self.discrete = isinstance(action_space, gym.spaces.Discrete)
+
+    def act(self, obs: np.ndarray, deterministic: bool = True,
+            rng: np.random.Generator | None = None) -> np.ndarray:
+        """Actions for a batch (n, obs_dim) or one observation (obs_dim,).
+
+        Deterministic: ``algo.predict`` (the greedy action).  Stochastic: ``sample_action``
+        with torch's generator seeded from ``rng`` inside a forked RNG state, so sampling is
+        reproducible and leaves the global torch generator alone.
+        """
+        import torch
+
+        x = np.asarray(obs, dtype=np.float32)
+        single = x.ndim == 1
+        x = x[None, :] if single else x
+        if deterministic:
+            out = self.algo.predict(x)
+        else:
+            rng = np.random.default_rng() if rng is None else rng
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(int(rng.integers(2**63 - 1)))
+                out = self.algo.sample_action(x)
+        if self.discrete:
+            acts = np.asarray(out).reshape(-1).astype(np.int64) + int(self.action_space.start)
+        else:
+            acts = np.asarray(out, dtype=np.float32).reshape(len(x), -1)
+            acts = np.clip(acts, self.action_space.low, self.action_space.high).astype(
+                np.float32)
+        return acts[0] if single else acts
+
+
+def steps_per_epoch(n_steps: int, cap: int = MAX_STEPS_PER_EPOCH) -> int:
+    """The largest divisor of ``n_steps`` not above ``cap``.
+
+    d3rlpy runs ``n_steps // n_steps_per_epoch`` whole epochs, so a per-epoch count that does
+    not divide ``n_steps`` silently drops the remainder (and 200 steps at 1,000 per epoch
+    would run none at all).  Without evaluators or saved checkpoints an epoch only sets how
+    often d3rlpy prints its one-line metric summary.
+    """
+    if n_steps < 1:
+        raise ValueError(f"n_steps must be positive, got {n_steps}")
+    return max(d for d in range(1, min(n_steps, cap) + 1) if n_steps % d == 0)
+
+
+class _D3rlpyReference(Method):
+    """Shared fit: dataset, seed, d3rlpy config, training loop, policy."""
+
+    kind: ClassVar[str] = "reference"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.REWARDS})
+    discrete_actions: ClassVar[bool] = False
+    other_kind_method: ClassVar[str] = ""  # the method to name for the other action space
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+        """Defaults with ``grad_steps`` from the profile, then the cell's overrides."""
+        cfg = dataclasses.replace(cls.Config(), grad_steps=int(profile.offline_steps))
+        return dataclasses.replace(cfg, **overrides) if overrides else cfg
+
+    def check_action_space(self, space: gym.Space) -> None:
+        """Refuse the wrong action-space type with a one-line error naming the right method."""
+        ok = (isinstance(space, gym.spaces.Discrete) if self.discrete_actions
+              else isinstance(space, gym.spaces.Box))
+        if not ok:
+            want = "Discrete" if self.discrete_actions else "Box"
+            raise ValueError(f"{self.name} needs a {want} action space, got "
+                             f"{type(space).__name__}; use {self.other_kind_method} instead")
+        if not self.discrete_actions and not (np.all(np.isfinite(space.low))
+                                              and np.all(np.isfinite(space.high))):
+            # d3rlpy's tanh-squashed policies need finite bounds to scale into
+            raise ValueError(f"{self.name} needs a bounded Box action space, got {space}")
+
+    def _encoder(self) -> Any:
+        from d3rlpy.models.encoders import VectorEncoderFactory
+
+        return VectorEncoderFactory(hidden_units=list(self.config.hidden_units))
+
+    def _observation_scaler(self) -> Any:
+        from d3rlpy.preprocessing import StandardObservationScaler
+
+        return StandardObservationScaler() if self.config.standardize_observations else None
+
+    def _action_scaler(self, space: gym.Space) -> Any:
+        """None for [-1, 1] bounds (every MuJoCo task); else min-max to the space's bounds.
+
+        d3rlpy's continuous policies squash with tanh into [-1, 1], so other bounds need the
+        action scaler (fixed to the space's bounds, not the data's range).
+        """
+        if self.discrete_actions or (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+            return None
+        from d3rlpy.preprocessing import MinMaxActionScaler
+
+        return MinMaxActionScaler(minimum=np.asarray(space.low, np.float32),
+                                  maximum=np.asarray(space.high, np.float32))
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        """The d3rlpy ``LearnableConfig`` for this fit (``dataset`` for data-fitted parts)."""
+        raise NotImplementedError
+
+    def before_training(self, algo: Any, dataset: Any) -> Any:
+        """Hook run after seeding, before training; returns a per-step callback or None."""
+        return None
+
+    def fit(self, data: MethodInput) -> FitResult:
+        """Train on the pairs and their true rewards; the policy acts greedily."""
+        import d3rlpy
+        from d3rlpy.logging import NoopAdapterFactory
+
+        from bench.convert import arrays_to_mdp_dataset
+
+        space = data.action_space
+        self.check_action_space(space)
+        # BC never reads rewards, so the BC references do not ask for them: d3rlpy still
+        # wants a reward column, which is zeros there
+        rewards = (data.rewards if Info.REWARDS in self.needs
+                   else np.zeros(len(data.actions), np.float32))
+        dataset = arrays_to_mdp_dataset(data.observations, data.actions, rewards,
+                                        data.terminations, data.truncations, space)
+        d3rlpy.seed(int(data.seed))
+        algo = self.d3rlpy_config(dataset, space).create(device=self.config.device)
+        step_hook = self.before_training(algo, dataset)
+        counted = [0]
+
+        def on_step(algo_: Any, epoch: int, total_step: int) -> None:
+            counted[0] = total_step
+            if step_hook is not None:
+                step_hook()
+
+        n = self.config.grad_steps
+        algo.fit(dataset, n_steps=n, n_steps_per_epoch=steps_per_epoch(n),
+                 experiment_name=self.name, with_timestamp=False,
+                 logger_adapter=NoopAdapterFactory(), show_progress=False,
+                 save_interval=n + 1, evaluators=None, callback=on_step)
+        return FitResult(D3rlpyPolicy(algo, space), grad_steps=counted[0],
+                         info={"d3rlpy_algo": type(algo).__name__,
+                               "transitions": int(dataset.transition_count),
+                               "episodes": len(dataset.episodes)})
+
+
+@register_method
+class TD3PlusBC(_D3rlpyReference):
+    name = "td3bc"
+    description = "reference (true rewards): d3rlpy TD3+BC, alpha 2.5, standardised obs"
+    Config: ClassVar[type] = TD3PlusBCSettings
+    other_kind_method = "discrete-cql"
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        from d3rlpy.algos import TD3PlusBCConfig
+
+        c = self.config
+        enc = self._encoder()
+        return TD3PlusBCConfig(
+            actor_learning_rate=c.actor_learning_rate,
+            critic_learning_rate=c.critic_learning_rate, batch_size=c.batch_size,
+            gamma=c.gamma, tau=c.tau, n_critics=c.n_critics,
+            target_smoothing_sigma=c.target_smoothing_sigma,
+            target_smoothing_clip=c.target_smoothing_clip, alpha=c.alpha,
+            update_actor_interval=c.update_actor_interval,
+            actor_encoder_factory=enc, critic_encoder_factory=enc,
+            observation_scaler=self._observation_scaler(),
+            action_scaler=self._action_scaler(space))
+
+
+@register_method
+class IQL(_D3rlpyReference):
+    name = "iql"
+    description = "reference (true rewards): d3rlpy IQL, expectile 0.7, temperature 3.0"
+    Config: ClassVar[type] = IQLSettings
+    other_kind_method = "discrete-cql"
+
+    def reward_scaler(self, dataset: Any) -> Any:
+        """``ReturnBasedRewardScaler(multiplier)`` fitted on ``dataset``.
+
+        When every episode has the same return (one episode, e.g. a tiny N on Hopper) the
+        return range is zero and d3rlpy's scaler would divide by it; the rewards are then
+        left unscaled instead.
+        """
+        from d3rlpy.preprocessing import ReturnBasedRewardScaler
+
+        scaler = ReturnBasedRewardScaler(multiplier=self.config.reward_multiplier)
+        scaler.fit_with_transition_picker(dataset.episodes, dataset.transition_picker)
+        if not scaler.return_max - scaler.return_min > 1e-6:
+            return ReturnBasedRewardScaler(return_max=1.0, return_min=0.0, multiplier=1.0)
+        return scaler
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        from d3rlpy.algos import IQLConfig
+
+        c = self.config
+        enc = self._encoder()
+        return IQLConfig(
+            actor_learning_rate=c.actor_learning_rate,
+            critic_learning_rate=c.critic_learning_rate, batch_size=c.batch_size,
+            gamma=c.gamma, tau=c.tau, n_critics=c.n_critics, expectile=c.expectile,
+            weight_temp=c.weight_temp, max_weight=c.max_weight,
+            actor_encoder_factory=enc, critic_encoder_factory=enc, value_encoder_factory=enc,
+            observation_scaler=self._observation_scaler(),
+            action_scaler=self._action_scaler(space),
+            reward_scaler=self.reward_scaler(dataset))
+
+    def before_training(self, algo: Any, dataset: Any) -> Any:
+        """Cosine-anneal the actor's learning rate over the run, as the reproduction does.
+
+        d3rlpy 2.6.1 has no scheduler option, so (like the 2.x script) the models are built
+        first and torch's ``CosineAnnealingLR`` is stepped after every gradient step.
+        """
+        if not self.config.cosine_actor_lr:
+            return None
+        from torch.optim.lr_scheduler import CosineAnnealingLR
+
+        algo.build_with_dataset(dataset)
+        # d3rlpy exposes the actor's torch optimiser only through the impl's modules
+        scheduler = CosineAnnealingLR(algo.impl._modules.actor_optim,
+                                      T_max=self.config.grad_steps)
+        return scheduler.step
+
+
+@register_method
+class CQL(_D3rlpyReference):
+    name = "cql"
+    description = "reference (true rewards): d3rlpy CQL (continuous), conservative weight 5"
+    Config: ClassVar[type] = CQLSettings
+    other_kind_method = "discrete-cql"
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        from d3rlpy.algos import CQLConfig
+
+        c = self.config
+        enc = self._encoder()
+        return CQLConfig(
+            actor_learning_rate=c.actor_learning_rate,
+            critic_learning_rate=c.critic_learning_rate,
+            temp_learning_rate=c.temp_learning_rate,
+            alpha_learning_rate=c.alpha_learning_rate, batch_size=c.batch_size,
+            gamma=c.gamma, tau=c.tau, n_critics=c.n_critics,
+            initial_temperature=c.initial_temperature, initial_alpha=c.initial_alpha,
+            alpha_threshold=c.alpha_threshold, conservative_weight=c.conservative_weight,
+            n_action_samples=c.n_action_samples,
+            actor_encoder_factory=enc, critic_encoder_factory=enc,
+            observation_scaler=self._observation_scaler(),
+            action_scaler=self._action_scaler(space))
+
+
+@register_method
+class D3rlpyBC(_D3rlpyReference):
+    name = "d3rlpy-bc"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS})  # BC ignores rewards
+    description = "reference: d3rlpy BC (deterministic, MSE) with its default settings"
+    Config: ClassVar[type] = BCSettings
+    other_kind_method = "discrete-bc"
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        from d3rlpy.algos import BCConfig
+
+        c = self.config
+        return BCConfig(learning_rate=c.learning_rate, batch_size=c.batch_size,
+                        policy_type=c.policy_type, encoder_factory=self._encoder(),
+                        observation_scaler=self._observation_scaler(),
+                        action_scaler=self._action_scaler(space))
+
+
+@register_method
+class DiscreteBC(_D3rlpyReference):
+    name = "discrete-bc"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS})  # BC ignores rewards
+    description = "reference: d3rlpy DiscreteBC with its default settings (discrete tasks)"
+    Config: ClassVar[type] = DiscreteBCSettings
+    discrete_actions = True
+    other_kind_method = "d3rlpy-bc"
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        from d3rlpy.algos import DiscreteBCConfig
+
+        c = self.config
+        return DiscreteBCConfig(learning_rate=c.learning_rate, batch_size=c.batch_size,
+                                beta=c.beta, encoder_factory=self._encoder(),
+                                observation_scaler=self._observation_scaler())
+
+
+@register_method
+class DiscreteCQL(_D3rlpyReference):
+    name = "discrete-cql"
+    description = "reference (true rewards): d3rlpy DiscreteCQL, alpha 1 (discrete tasks)"
+    Config: ClassVar[type] = DiscreteCQLSettings
+    discrete_actions = True
+    other_kind_method = "cql (or td3bc / iql)"
+
+    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
+        from d3rlpy.algos import DiscreteCQLConfig
+
+        c = self.config
+        return DiscreteCQLConfig(
+            learning_rate=c.learning_rate, batch_size=c.batch_size, gamma=c.gamma,
+            n_critics=c.n_critics, target_update_interval=c.target_update_interval,
+            alpha=c.alpha, encoder_factory=self._encoder(),
+            observation_scaler=self._observation_scaler())
+
+
