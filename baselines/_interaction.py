@@ -135,13 +135,18 @@ class InteractionConfig(MethodConfig):
 
 
 def profile_overrides(profile: Any) -> dict[str, Any]:
-    """The interaction settings a profile implies: its env-step budget, and for budgets
-    below one standard rollout (smoke: 2,048 steps) two envs of 1,024 steps, so the budget
-    is exactly one PPO update and the multi-env path is exercised."""
+    """The interaction settings a profile implies.
+
+    paper (1M steps) and quick (200k): the defaults (PPO-paper MuJoCo settings) with the
+    profile's budget.  Budgets of at most one standard rollout (smoke: 2,048 steps, a
+    plumbing check whose numbers mean nothing): two envs of 1,024 steps, so the budget is
+    exactly one PPO update and the multi-env path is exercised, and 2 PPO epochs instead of
+    10 to keep the test suite fast.
+    """
     budget = int(profile.env_steps)
     out: dict[str, Any] = {"env_steps": budget}
     if budget <= InteractionConfig.ppo_n_steps:
-        out.update(n_envs=2, ppo_n_steps=max(budget // 2, 1))
+        out.update(n_envs=2, ppo_n_steps=max(budget // 2, 1), ppo_n_epochs=2)
     return out
 
 
@@ -369,6 +374,23 @@ def pair_features(obs: np.ndarray, acts: np.ndarray, action_space: gym.Space) ->
     return np.concatenate([obs, a], axis=1)
 
 
+def episode_ends(data: MethodInput) -> np.ndarray:
+    """(n,) bool: True on the last pair of every episode (imitation's ``dones``)."""
+    ends = np.zeros(len(data.actions), bool)
+    ends[np.asarray(data.episode_starts, np.int64)[1:] - 1] = True
+    ends[-1] = True
+    return ends
+
+
+def demo_rows(data: MethodInput, rows: np.ndarray) -> dict[str, np.ndarray]:
+    """The demonstration pairs ``rows`` as imitation's transition fields (no infos)."""
+    rows = np.asarray(rows)
+    return {"obs": np.asarray(data.observations[rows], np.float32),
+            "acts": np.asarray(data.actions[rows]),
+            "next_obs": np.asarray(data.next_observations[rows], np.float32),
+            "dones": episode_ends(data)[rows]}
+
+
 def demo_transitions(data: MethodInput, rows: np.ndarray | None = None):
     """imitation ``Transitions`` of the demonstrations (``rows``: a subset of pairs)."""
     from imitation.data.types import Transitions
@@ -378,16 +400,7 @@ def demo_transitions(data: MethodInput, rows: np.ndarray | None = None):
     if rows is None:
         return transitions_from_arrays(data.observations, data.actions, data.episode_starts,
                                        data.next_observations, data.terminations)
-    rows = np.asarray(rows)
-    n = len(rows)
-    ends = np.zeros(len(data.actions), bool)
-    ends[np.asarray(data.episode_starts)[1:] - 1] = True
-    ends[-1] = True
-    return Transitions(obs=np.asarray(data.observations[rows], np.float32),
-                       acts=np.asarray(data.actions[rows]),
-                       infos=np.array([{}] * n),
-                       next_obs=np.asarray(data.next_observations[rows], np.float32),
-                       dones=ends[rows])
+    return Transitions(infos=np.array([{}] * len(rows)), **demo_rows(data, rows))
 
 
 # --------------------------------------------------------------------------------------------

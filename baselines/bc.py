@@ -12,6 +12,20 @@ from typing import Any, ClassVar
 from bcnd import BCND, BCNDConfig
 from bench.methods import FitResult, Info, Method, MethodInput, register_method
 
+# measured on one core of the development machine (bench perf bcnd); for estimates only
+MEMBER_SAMPLES_PER_S = 4.5e5
+
+
+def pairs_of(cell: Any) -> int:
+    """Pairs a cell trains on (pooled Table 1 data has 21 levels of ``n_pairs``)."""
+    return cell.n_pairs * (21 if cell.eps is None else 1)
+
+
+def member_samples(cfg: BCNDConfig, n_pairs: float) -> float:
+    """Member-sample updates of one fit: every trained member sees its share every epoch."""
+    per_member = n_pairs / cfg.n_trained if cfg.split == "disjoint" else n_pairs
+    return cfg.n_trained * per_member * cfg.epochs * cfg.n_iterations
+
 
 class _BCFamily(Method):
     """Shared adapter: the profile sets the epochs, the cell's seed seeds the fit."""
@@ -36,6 +50,11 @@ class _BCFamily(Method):
 
     def __init__(self, config: BCNDConfig | None = None) -> None:
         super().__init__(config if config is not None else self.default_config())
+
+    @classmethod
+    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+        return member_samples(cls.configure(profile, dict(cell.overrides)),
+                              pairs_of(cell)) / MEMBER_SAMPLES_PER_S
 
     def fit(self, data: MethodInput) -> FitResult:
         return self.fit_many([data])[0]

@@ -65,6 +65,7 @@ from baselines._interaction import (
     AdversarialConfig,
     DiscTerm,
     configure_interaction,
+    demo_rows,
     demo_transitions,
     make_weighted_gail_class,
     pair_features,
@@ -207,16 +208,6 @@ class IWILConfig(AdversarialConfig):
     classifier_standardize: bool = True
 
 
-def _rows(data: MethodInput, idx: np.ndarray) -> dict[str, np.ndarray]:
-    ends = np.zeros(len(data.actions), bool)
-    ends[np.asarray(data.episode_starts)[1:] - 1] = True
-    ends[-1] = True
-    return {"obs": np.asarray(data.observations[idx], np.float32),
-            "acts": np.asarray(data.actions[idx]),
-            "next_obs": np.asarray(data.next_observations[idx], np.float32),
-            "dones": ends[idx]}
-
-
 def _agent_term(gen: dict, coef: float) -> DiscTerm:
     return DiscTerm(np.asarray(gen["obs"]), np.asarray(gen["acts"]), np.asarray(gen["next_obs"]),
                     np.asarray(gen["dones"]), real=False, coef=coef)
@@ -258,7 +249,7 @@ class TwoIWIL(Method):
 
         def terms(n: int, gen: dict) -> list[DiscTerm]:
             idx = rng.integers(n_pairs, size=n)
-            d = _rows(data, idx)
+            d = demo_rows(data, idx)
             return [_agent_term(gen, 1.0),
                     DiscTerm(d["obs"], d["acts"], d["next_obs"], d["dones"], real=True,
                              weights=weights[idx])]
@@ -323,7 +314,7 @@ class ICGAIL(Method):
         def terms(n: int, gen: dict) -> list[DiscTerm]:
             iu = unl_idx[rng.integers(len(unl_idx), size=n)]
             pick = rng.integers(len(lab_idx), size=n)
-            du, dl = _rows(data, iu), _rows(data, lab_idx[pick])
+            du, dl = demo_rows(data, iu), demo_rows(data, lab_idx[pick])
             out = [DiscTerm(du["obs"], du["acts"], du["next_obs"], du["dones"], real=True),
                    _agent_term(gen, alpha)]
             if nonopt_coef > 0:

@@ -266,11 +266,19 @@ class _D3rlpyReference(Method):
     discrete_actions: ClassVar[bool] = False
     other_kind_method: ClassVar[str] = ""  # the method to name for the other action space
 
+    # one-core seconds per gradient step, for dry-run estimates only (NOTES: TD3+BC ~10 ms,
+    # CQL ~130 ms on this CPU; the others are rough guesses of the same order as TD3+BC)
+    seconds_per_step: ClassVar[float] = 0.010
+
     @classmethod
     def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
         """Defaults with ``grad_steps`` from the profile, then the cell's overrides."""
         cfg = dataclasses.replace(cls.Config(), grad_steps=int(profile.offline_steps))
         return dataclasses.replace(cfg, **overrides) if overrides else cfg
+
+    @classmethod
+    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+        return cls.configure(profile, dict(cell.overrides)).grad_steps * cls.seconds_per_step
 
     def check_action_space(self, space: gym.Space) -> None:
         """Refuse the wrong action-space type with a one-line error naming the right method."""
@@ -433,6 +441,7 @@ class IQL(_D3rlpyReference):
 @register_method
 class CQL(_D3rlpyReference):
     name = "cql"
+    seconds_per_step: ClassVar[float] = 0.130
     description = "reference (true rewards): d3rlpy CQL (continuous), conservative weight 5"
     Config: ClassVar[type] = CQLSettings
     other_kind_method = "discrete-cql"

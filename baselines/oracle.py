@@ -49,6 +49,14 @@ class BCClean(Method):
     def __init__(self, config: BCNDConfig | None = None) -> None:
         super().__init__(config if config is not None else BCNDConfig.bc_single())
 
+    @classmethod
+    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+        from baselines.bc import MEMBER_SAMPLES_PER_S, member_samples, pairs_of
+
+        clean = pairs_of(cell) * (1.0 - (cell.eps if cell.eps is not None else 0.5))
+        return member_samples(cls.configure(profile, dict(cell.overrides)),
+                              clean) / MEMBER_SAMPLES_PER_S
+
     def fit(self, data: MethodInput) -> FitResult:
         """Fit one cell (see :meth:`fit_many`)."""
         return self.fit_many([data])[0]

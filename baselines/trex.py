@@ -187,10 +187,29 @@ class RewardEnsemble:
         return (x - self.mean) / self.std
 
     @torch.no_grad()
+    def freeze(self) -> None:
+        """Stack the trained members' weights for inference: the PPO reward is queried once
+        per environment step on a handful of rows, where one batched product per layer
+        costs a fifth of five separate ``nn.Sequential`` calls."""
+        linears = [[m for m in net if isinstance(m, torch.nn.Linear)] for net in self.nets]
+        self._stacked = [(torch.stack([ls[i].weight.t() for ls in linears]).contiguous(),
+                          torch.stack([ls[i].bias for ls in linears])[:, None, :].contiguous())
+                         for i in range(len(linears[0]))]
+
+    @torch.no_grad()
     def member_rewards(self, obs: np.ndarray) -> np.ndarray:
         """(K, n) rewards of every member."""
         x = self.inputs(obs)
-        return np.stack([net(x).squeeze(-1).numpy() for net in self.nets]).astype(np.float64)
+        stacked = getattr(self, "_stacked", None)
+        if stacked is None:
+            return np.stack([net(x).squeeze(-1).numpy() for net in self.nets]
+                            ).astype(np.float64)
+        h = x.expand(len(self.nets), *x.shape)
+        for i, (w, b) in enumerate(stacked):
+            h = torch.baddbmm(b, h, w)
+            if i < len(stacked) - 1:
+                h = torch.relu(h)
+        return h.squeeze(-1).double().numpy()
 
     @torch.no_grad()
     def snippet_returns(self, obs: np.ndarray, pairs: SnippetPairs, member: int | None = None
@@ -279,6 +298,7 @@ def fit_reward_ensemble(obs: np.ndarray, episode_starts: np.ndarray, ranking: np
         if n_valid:
             valid_acc.append(pair_accuracy(*ens.snippet_returns(obs, valid, member=k),
                                            valid.label))
+    ens.freeze()
     return ens, {"valid_accuracy": valid_acc, "final_loss": losses}
 
 

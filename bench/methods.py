@@ -150,6 +150,15 @@ class Method(ABC):
         base = cls.Config()
         return dataclasses.replace(base, **overrides) if overrides else base
 
+    @classmethod
+    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+        """Rough one-core training time of ``cell`` (for ``bench run --dry-run``).
+
+        Default: interaction methods at ~800 env steps/s (SB3 PPO on Hopper, one core);
+        offline methods override this.
+        """
+        return profile.env_steps / 800.0 if Info.ENV in cls.needs else 0.0
+
     @abstractmethod
     def fit(self, data: MethodInput) -> FitResult:
         """Train on ``data`` and return the policy."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -23,9 +24,14 @@ FILTER_KEYS = ("method", "label", "task", "noise", "eps", "n_pairs", "seed")
 
 
 def parse_filter(expr: str):
-    """``key=value``, ``key!=value`` or ``key~substring`` terms joined by commas (all must hold)."""
+    """``key=value``, ``key!=value`` or ``key~substring`` terms joined by commas (all must hold).
+
+    A value may list alternatives separated by ``|`` (``label=BC-Single|BCND``).
+    """
     terms = []
-    for raw in expr.split(","):
+    # split at commas that start a new "key op" term, so labels like BCND(K=5,K_old=1) survive
+    pattern = r",(?=\s*(?:" + "|".join(FILTER_KEYS) + r")\s*(?:!=|=|~))"
+    for raw in re.split(pattern, expr):
         raw = raw.strip()
         for op in ("!=", "~", "="):
             if op in raw:
@@ -43,21 +49,24 @@ def parse_filter(expr: str):
         for key, op, value in terms:
             have = row[key]
             if op == "~":
-                ok = value.lower() in str(have).lower()
+                ok = any(v.lower() in str(have).lower() for v in value.split("|"))
             else:
-                if isinstance(have, float) or key in ("n_pairs", "seed"):
-                    try:
-                        same = have is not None and abs(float(have) - float(value)) < 1e-9
-                    except ValueError:
-                        same = str(have) == value
-                else:
-                    same = str(have).lower() == value.lower()
+                same = any(_equal(have, v, key) for v in value.split("|"))
                 ok = same if op == "=" else not same
             if not ok:
                 return False
         return True
 
     return matches
+
+
+def _equal(have, value: str, key: str) -> bool:
+    if isinstance(have, float) or key in ("n_pairs", "seed"):
+        try:
+            return have is not None and abs(float(have) - float(value)) < 1e-9
+        except ValueError:
+            return str(have) == value
+    return str(have).lower() == value.lower()
 
 
 def resolve(suite_name: str, profile_name: str | None, filter_expr: str | None
@@ -93,24 +102,14 @@ def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
 
 
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
-    """Rough compute: member-sample updates for the BC family, env steps for the rest."""
-    samples = env = 0.0
-    for c in cells:
-        overrides = dict(c.overrides)
-        if c.method in ("bc-single", "bc-ensemble", "bcnd", "bc-clean"):
-            k = overrides.get("n_members", 1 if c.method in ("bc-single", "bc-clean") else 5)
-            m = overrides.get("n_iterations", 5 if c.method == "bcnd" else 1)
-            per_member = c.n_pairs / k if c.method == "bcnd" else c.n_pairs
-            n_total = c.n_pairs * (21 if c.eps is None else 1)
-            per_member *= n_total / c.n_pairs
-            samples += k * m * per_member * profile.epochs
-        else:
-            env += profile.env_steps
-        env += profile.eval_episodes * 1000
-    return {"member_samples": samples, "env_steps": env,
-            # measured rates on one core: ~500k member-samples/s, ~1,000 env steps/s with a
-            # learner in the loop
-            "cpu_hours": (samples / 5e5 + env / 1e3) / 3600}
+    """Rough one-core compute of the cells: each method estimates its own training time;
+    evaluation is counted at ~3,000 env steps/s for up-to-1,000-step episodes."""
+    methods = load_methods()
+    train = sum(methods.spec(c.method).estimate_seconds(profile, c)
+                for c in cells if c.method in methods)
+    eval_steps = len(cells) * profile.eval_episodes * 1000
+    return {"train_hours": train / 3600, "eval_env_steps": eval_steps,
+            "cpu_hours": (train + eval_steps / 3000) / 3600}
 
 
 def _check_results_dir(path: Path) -> Path:
@@ -148,8 +147,9 @@ def main(args: argparse.Namespace) -> None:
             eps = "pooled" if c.eps is None else f"{c.eps:.2f}"
             print(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} N={c.n_pairs:<7} "
                   f"seed={c.seed}{flag}")
-        print(f"estimate: {est['member_samples']:.3g} member-sample updates, "
-              f"{est['env_steps']:.3g} env steps, ~{est['cpu_hours']:.2f} CPU-hours on one core")
+        print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
+              f"({est['train_hours']:.2f} h training, {est['eval_env_steps']:.3g} evaluation env "
+              "steps); rates measured on the development machine")
         return
     if missing:
         raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "

@@ -258,7 +258,6 @@ def test_dry_run_lists_cells_and_estimate():
     (["run", "--suite", "smoke", "--profile", "huge"], "unknown profile"),
     (["run", "--suite", "smoke", "--filter", "task=Ant-v4"], "matches none"),
     (["run", "--suite", "smoke", "--filter", "colour=red"], "unknown filter key"),
-    (["run", "--suite", "table1"], "not registered"),
     (["run", "--suite", "smoke", "--results", "/proc/forbidden"], "not writable"),
 ])
 def test_run_bad_input(args, needle):
@@ -266,6 +265,20 @@ def test_run_bad_input(args, needle):
     assert out.returncode == 2, out.stdout + out.stderr
     errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1 and needle in errors[0], out.stderr
+
+
+def test_unregistered_method_refused(tmp_path):
+    from bench.errors import BenchError
+
+    suite = Suite("test-missing", "names a method nobody registered",
+                  (Variant("no-such-method", "Nobody"),), ("CartPole-v1",), eps=(0.1,),
+                  n_pairs=(100,), default_profile="smoke")
+    SUITES.register(suite.name, suite)
+    try:
+        with pytest.raises(BenchError, match="not registered"):
+            runner.main(_args(suite="test-missing", results=str(tmp_path)))
+    finally:
+        SUITES.unregister(suite.name)
 
 
 def test_corrupted_record_is_named(tmp_path):

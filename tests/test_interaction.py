@@ -1,0 +1,443 @@
+"""The environment-interaction baselines of Table 1: GAIL, DRIL, 2IWIL, IC-GAIL, T-REX.
+
+Unit checks of each method's learned part (confidence classifier, T-REX reward, DRIL cost,
+discriminator sign), the shared plumbing (budget, policy adapter, configs), and every method
+end to end through the harness runner on Hopper-v4 in the smoke profile.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from baselines import _interaction as ia
+from baselines.confidence import cu_risk, train_confidence_classifier
+from baselines.dril import DisagreementCost, DRILConfig, clipped_reward, fit_bootstrap_ensemble
+from baselines.trex import TREXConfig, fit_reward_ensemble, pair_accuracy, sample_pairs
+from bench import runner
+from bench.methods import METHODS, Info, MethodConfig, load_methods
+from bench.records import read_records
+from bench.suites import PROFILES, SUITES, Suite, Variant
+from bench.tasks import get_task
+
+NEEDS = {
+    "gail": {Info.PAIRS, Info.ENV},
+    "dril": {Info.PAIRS, Info.ENV},
+    "2iwil": {Info.PAIRS, Info.CONFIDENCE, Info.ENV},
+    "ic-gail": {Info.PAIRS, Info.CONFIDENCE, Info.ENV},
+    "t-rex": {Info.PAIRS, Info.RANKING, Info.ENV},
+}
+LABELS = {"gail": "GAIL", "dril": "DRIL", "2iwil": "2IWIL", "ic-gail": "IC-GAIL",
+          "t-rex": "T-REX"}
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+# --------------------------------------------------------------------------------------------
+# declarations and configuration
+
+
+@pytest.mark.parametrize("name", sorted(NEEDS))
+def test_declarations_and_configs(name):
+    load_methods()
+    cls = METHODS.spec(name)
+    assert cls.kind == "imitation"
+    assert set(cls.needs) == NEEDS[name] and Info.REWARDS not in cls.needs
+    assert dataclasses.is_dataclass(cls.Config) and issubclass(cls.Config, MethodConfig)
+    assert cls.Config.__dataclass_params__.frozen
+    for profile in ("paper", "quick", "smoke"):
+        cfg = cls.configure(PROFILES.spec(profile), {})
+        assert cfg.env_steps == PROFILES.spec(profile).env_steps
+        back = cls.Config.from_dict(cfg.to_dict())
+        assert back == cfg  # JSON-style round trip (tuples survive as tuples)
+    cfg = cls.configure(PROFILES.spec("quick"), {"ppo_n_epochs": 3})
+    assert cfg.ppo_n_epochs == 3 and cfg.env_steps == 200_000
+    with pytest.raises(ValueError, match="horizon"):
+        cls.Config(horizon="absorbing")
+
+
+def test_table1_suite_names_registered_methods():
+    load_methods()
+    for v in SUITES.spec("table1").variants:
+        assert v.method in METHODS
+
+
+@pytest.mark.parametrize("budget,n_envs,n_steps", [(2048, 2, 1024), (200_000, 1, 2048),
+                                                   (1_000_000, 1, 2048), (1000, 2, 1024),
+                                                   (3, 4, 2048)])
+def test_schedule_never_exceeds_budget(budget, n_envs, n_steps):
+    cfg = ia.InteractionConfig(env_steps=budget, n_envs=n_envs, ppo_n_steps=n_steps)
+    s = ia.schedule(cfg, budget)
+    assert 0 < s.env_steps <= budget
+    assert budget - s.env_steps < s.rollout  # no whole rollout left unspent
+    with pytest.raises(ValueError):
+        ia.schedule(cfg, 0)
+
+
+def test_fixed_horizon_refuses_early_termination():
+    """horizon='fixed' raises on an early termination; 'variable' lets episodes end."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    for horizon in ("variable", "fixed"):
+        cfg = ia.InteractionConfig(horizon=horizon, normalize_obs=False)
+        venv = DummyVecEnv([lambda: gym.make("CartPole-v1")])
+        venv.seed(0)
+        env = ia.reward_venv(venv, lambda o, a, n, d: np.ones(len(o), np.float32), cfg)
+        env.reset()
+
+        def run(env=env):
+            for _ in range(500):  # a constant action topples the pole in a few dozen steps
+                env.step(np.zeros(1, np.int64))
+
+        if horizon == "fixed":
+            with pytest.raises(ValueError, match="horizon"):
+                run()
+        else:
+            run()
+
+
+# --------------------------------------------------------------------------------------------
+# the policy adapter
+
+
+def _tiny_ppo(env_id: str, normalize: bool):
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    cfg = ia.InteractionConfig(env_steps=256, ppo_n_steps=128, ppo_n_epochs=1,
+                               normalize_obs=normalize)
+    venv = ia.normalizer(DummyVecEnv([lambda: gym.make(env_id)]), cfg)
+    sched = ia.schedule(cfg, 256)
+    ppo = ia.make_ppo(cfg, venv, sched, seed=0)
+    ppo.learn(256)
+    return ppo
+
+
+def test_policy_adapter_box_normalisation_and_clipping():
+    ppo = _tiny_ppo("Pendulum-v1", normalize=True)
+    space = gym.make("Pendulum-v1").action_space
+    adapter = ia.SB3PolicyAdapter.from_model(ppo, space)
+    norm = ppo.get_env()
+    assert adapter.obs_mean is not None
+    obs = np.random.default_rng(0).normal(size=(32, 3)).astype(np.float32) * 3
+    np.testing.assert_allclose(adapter.normalize(obs), norm.normalize_obs(obs), rtol=1e-5,
+                               atol=1e-6)
+    a = adapter.act(obs)
+    expected, _ = ppo.policy.predict(norm.normalize_obs(obs), deterministic=True)
+    assert a.dtype == np.float32 and a.shape == (32, 1)
+    np.testing.assert_allclose(a, np.clip(expected, space.low, space.high), atol=1e-5)
+    # stochastic acting: seeded by the caller, always within bounds
+    s1 = adapter.act(obs, deterministic=False, rng=np.random.default_rng(3))
+    s2 = adapter.act(obs, deterministic=False, rng=np.random.default_rng(3))
+    np.testing.assert_array_equal(s1, s2)
+    assert (s1 >= space.low).all() and (s1 <= space.high).all()
+    assert adapter.act(obs[0]).shape == (1,)
+
+
+def test_policy_adapter_discrete_returns_int64():
+    ppo = _tiny_ppo("CartPole-v1", normalize=False)
+    adapter = ia.SB3PolicyAdapter.from_model(ppo, gym.make("CartPole-v1").action_space)
+    assert adapter.obs_mean is None
+    obs = np.zeros((5, 4), np.float32)
+    a = adapter.act(obs)
+    assert a.dtype == np.int64 and a.shape == (5,) and set(a) <= {0, 1}
+    b = adapter.act(obs, deterministic=False, rng=np.random.default_rng(0))
+    assert b.dtype == np.int64
+
+
+# --------------------------------------------------------------------------------------------
+# discriminator sign: demo-like pairs must earn more reward
+
+
+def _gail_parts(term_fn=None):
+    """A GAIL (or WeightedGAIL) on Pendulum with synthetic demonstrations around obs ~ +1."""
+    from imitation.algorithms.adversarial.gail import GAIL
+    from imitation.data.types import Transitions
+    from imitation.util import logger as imit_logger
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    rng = np.random.default_rng(0)
+    n = 256
+    demo_obs = (rng.normal(size=(n, 3)) * 0.3 + 1.0).astype(np.float32)
+    demo_acts = np.full((n, 1), 1.5, np.float32)
+    demos = Transitions(obs=demo_obs, acts=demo_acts, infos=np.array([{}] * n),
+                        next_obs=demo_obs, dones=np.zeros(n, bool))
+    cfg = ia.AdversarialConfig(env_steps=128, ppo_n_steps=128, demo_batch_size=128)
+    venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")])
+    space = venv.observation_space, venv.action_space
+    ppo = ia.make_ppo(cfg, venv, ia.schedule(cfg, 128), seed=0)
+    data = argparse.Namespace(observation_space=space[0], action_space=space[1])
+    cls = GAIL if term_fn is None else ia.make_weighted_gail_class()
+    extra = {} if term_fn is None else {"term_fn": term_fn}
+    trainer = cls(demonstrations=demos, demo_batch_size=128, venv=venv, gen_algo=ppo,
+                  reward_net=ia.basic_reward_net(cfg, data),
+                  disc_opt_kwargs={"lr": 1e-3},
+                  custom_logger=imit_logger.configure(None, format_strs=[]),
+                  allow_variable_horizon=True, **extra)
+    return trainer, demos
+
+
+def _agent_samples(n: int, centre: float, action: float, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    obs = (rng.normal(size=(n, 3)) * 0.3 + centre).astype(np.float32)
+    return {"obs": obs, "acts": np.full((n, 1), action, np.float32), "next_obs": obs,
+            "dones": np.zeros(n, bool), "infos": np.array([{}] * n)}
+
+
+def _reward(trainer, samples: dict) -> float:
+    return float(trainer.reward_train.predict_processed(
+        samples["obs"], samples["acts"], samples["next_obs"], samples["dones"]).mean())
+
+
+def test_gail_discriminator_rewards_demo_like_pairs():
+    from imitation.util import networks
+
+    trainer, demos = _gail_parts()
+    for i in range(150):
+        expert = {k: getattr(demos, k)[:128] for k in ("obs", "acts", "next_obs", "dones")}
+        with networks.training(trainer.reward_train):
+            trainer.train_disc(expert_samples=expert,
+                               gen_samples=_agent_samples(128, -1.0, -1.5, i))
+    demo_like = _agent_samples(128, 1.0, 1.5, 999)
+    agent_like = _agent_samples(128, -1.0, -1.5, 998)
+    assert _reward(trainer, demo_like) > _reward(trainer, agent_like) + 1.0
+
+
+def test_weighted_discriminators_reward_the_optimal_part():
+    """IC-GAIL's loss: unlabelled (optimal A + non-optimal B) real, agent C and the labelled
+    (1 - r)-weighted B fake: reward A > B > C.  2IWIL's: demos weighted by r/mean r."""
+    from imitation.util import networks
+
+    def opt(n, s):
+        return _agent_samples(n, 1.0, 1.5, s)
+
+    def nonopt(n, s):
+        return _agent_samples(n, 0.0, 0.0, s)
+
+    def as_term(d, real, coef=1.0, weights=None):
+        return ia.DiscTerm(d["obs"], d["acts"], d["next_obs"], d["dones"], real, coef, weights)
+
+    step = [0]
+
+    def icgail_terms(n, gen):
+        step[0] += 1
+        s = 10 * step[0]
+        unl = {k: np.concatenate([opt(n // 2, s)[k], nonopt(n // 2, s + 1)[k]])
+               for k in ("obs", "acts", "next_obs", "dones")}
+        lab = {k: np.concatenate([opt(n // 2, s + 2)[k], nonopt(n // 2, s + 3)[k]])
+               for k in ("obs", "acts", "next_obs", "dones")}
+        r = np.r_[np.ones(n // 2), np.zeros(n // 2)]
+        alpha = max(r.mean(), 0.7)
+        return [as_term(unl, True), as_term(gen, False, alpha),
+                as_term(lab, False, (1 - alpha) / (1 - r.mean()), 1 - r)]
+
+    trainer, _ = _gail_parts(icgail_terms)
+    for i in range(200):
+        with networks.training(trainer.reward_train):
+            trainer.train_disc(gen_samples=_agent_samples(128, -1.0, -1.5, 5000 + i))
+    ra, rb = _reward(trainer, opt(128, 1)), _reward(trainer, nonopt(128, 2))
+    rc = _reward(trainer, _agent_samples(128, -1.0, -1.5, 3))
+    assert ra > rb > rc
+
+    def iwil_terms(n, gen):
+        step[0] += 1
+        d = {k: np.concatenate([opt(n // 2, step[0])[k], nonopt(n // 2, 100_000 + step[0])[k]])
+             for k in ("obs", "acts", "next_obs", "dones")}
+        conf = np.r_[np.full(n // 2, 0.95), np.full(n // 2, 0.05)]
+        return [as_term(gen, False), as_term(d, True, 1.0, conf / conf.mean())]
+
+    trainer, _ = _gail_parts(iwil_terms)
+    for i in range(200):
+        with networks.training(trainer.reward_train):
+            trainer.train_disc(gen_samples=_agent_samples(128, -1.0, -1.5, 7000 + i))
+    assert _reward(trainer, opt(128, 4)) > _reward(trainer, _agent_samples(128, -1., -1.5, 5))
+    assert _reward(trainer, opt(128, 4)) > _reward(trainer, nonopt(128, 6))
+
+
+# --------------------------------------------------------------------------------------------
+# 2IWIL's confidence classifier
+
+
+def _synthetic_pairs(n: int, noisy_share: float, seed: int):
+    """Clean pairs follow a = tanh(W s); noisy ones are uniform; returns (x, is_clean)."""
+    rng = np.random.default_rng(seed)
+    w = np.random.default_rng(123).normal(size=(4, 2))
+    obs = rng.normal(size=(n, 4))
+    clean = rng.random(n) >= noisy_share
+    acts = np.where(clean[:, None], np.tanh(obs @ w), rng.uniform(-1, 1, size=(n, 2)))
+    return np.concatenate([obs, acts], 1).astype(np.float32), clean
+
+
+def _auc(score: np.ndarray, positive: np.ndarray) -> float:
+    order = np.argsort(score)
+    ranks = np.empty(len(score))
+    ranks[order] = np.arange(1, len(score) + 1)
+    n_pos, n_neg = positive.sum(), (~positive).sum()
+    return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def test_confidence_classifier_separates_clean_from_noisy():
+    x, clean = _synthetic_pairs(3000, noisy_share=0.7, seed=0)
+    labelled = np.random.default_rng(1).random(len(x)) < 0.2
+    conf = np.where(labelled, clean.astype(float), np.nan)
+    # lr 3e-3 (reference 3e-4) so a few hundred steps suffice for a test
+    res = train_confidence_classifier(x, conf, labelled, steps=600, seed=0, lr=3e-3)
+    unl = ~labelled
+    auc = _auc(res.predicted[unl], clean[unl])
+    assert auc > 0.8, auc  # chance is 0.5
+    np.testing.assert_array_equal(res.confidence[labelled], conf[labelled])
+    # predicted confidence is higher on the clean unlabelled pairs
+    assert res.predicted[unl & clean].mean() > res.predicted[unl & ~clean].mean() + 0.2
+
+
+def test_cu_risk_is_non_negative_and_branches():
+    torch.manual_seed(0)
+    lc, lu = torch.randn(64) * 5, torch.randn(256) * 5
+    conf = (torch.rand(64) < 0.1).float()
+    for upper in (False, True):
+        assert float(cu_risk(lc, conf, lu, beta=0.8, upper=upper)) >= 0.0
+    # without the correction the estimate can go negative; with it, never
+    raw = cu_risk(lc, torch.ones(64), lu, beta=0.8, upper=False, non_negative=False)
+    fixed = cu_risk(lc, torch.ones(64), lu, beta=0.8, upper=False)
+    assert float(fixed) >= float(raw)
+
+
+# --------------------------------------------------------------------------------------------
+# T-REX
+
+
+def _ranked_episodes(n_levels: int, per_level: int, length: int, seed: int):
+    """Episodes whose first observation feature falls with the rank (0 = best)."""
+    rng = np.random.default_rng(seed)
+    obs, starts, ranks = [], [], []
+    for level in range(n_levels):
+        for _ in range(per_level):
+            starts.append(sum(len(o) for o in obs))
+            o = rng.normal(size=(length, 5)).astype(np.float32)
+            o[:, 0] += 1.0 - 0.5 * level
+            obs.append(o)
+            ranks.append(level)
+    return np.concatenate(obs), np.array(starts), np.array(ranks)
+
+
+def test_trex_pairs_come_from_different_ranks():
+    obs, starts, ranks = _ranked_episodes(4, 3, 30, 0)
+    pairs = sample_pairs(starts, len(obs), ranks, 500, 40, np.random.default_rng(0))
+    ep_of = np.searchsorted(starts, np.arange(len(obs)), side="right") - 1
+    ra, rb = ranks[ep_of[pairs.start_a]], ranks[ep_of[pairs.start_b]]
+    assert (ra != rb).all() and ((rb < ra) == pairs.label.astype(bool)).all()
+    assert (pairs.len_a <= 30).all() and (pairs.len_a >= 1).all()
+    # snippets stay inside their episode
+    assert (ep_of[pairs.start_a + pairs.len_a - 1] == ep_of[pairs.start_a]).all()
+
+
+def test_trex_reward_orders_heldout_snippets_by_rank():
+    obs, starts, ranks = _ranked_episodes(5, 4, 60, 0)
+    cfg = TREXConfig(n_models=2, n_pairs=600, train_steps=150, batch_size=32, hidden=(64, 64))
+    ens, stats = fit_reward_ensemble(obs, starts, ranks, cfg, seed=0)
+    test_obs, test_starts, test_ranks = _ranked_episodes(5, 2, 60, 1)  # held-out episodes
+    pairs = sample_pairs(test_starts, len(test_obs), test_ranks, 400, 40,
+                         np.random.default_rng(5))
+    acc = pair_accuracy(*ens.snippet_returns(test_obs, pairs), pairs.label)
+    assert acc > 0.75, acc  # chance is 0.5
+    assert min(stats["valid_accuracy"]) > 0.7
+
+
+# --------------------------------------------------------------------------------------------
+# DRIL
+
+
+def test_dril_cost_is_plus_minus_one_at_the_98th_percentile():
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(800, 3)).astype(np.float32)
+    acts = np.tanh(obs[:, :2] + 0.1 * rng.normal(size=(800, 2))).astype(np.float32)
+    space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    cfg = DRILConfig(ensemble_epochs=5, ensemble_hidden=(32, 32), ensemble_batch_size=64)
+    members = fit_bootstrap_ensemble(obs, acts, space, cfg, seed=0)
+    reward = clipped_reward(members, obs, acts, space, 0.98)
+    costs = reward.cost.batched(obs, acts)
+    assert reward.threshold == pytest.approx(np.quantile(costs, 0.98))
+    r_demo = reward(obs, acts, obs, np.zeros(len(obs), bool))
+    assert set(np.unique(r_demo)) <= {-1.0, 1.0}
+    assert (r_demo == 1.0).mean() >= 0.98 and (r_demo == -1.0).any()
+    np.testing.assert_array_equal(r_demo == 1.0, costs <= reward.threshold)
+    # far from the demonstrations the members disagree: mostly cost +1 (reward -1)
+    far = (rng.normal(size=(200, 3)) * 6 + 12).astype(np.float32)
+    r_far = reward(far, np.ones((200, 2), np.float32), far, np.zeros(200, bool))
+    assert (r_far == -1.0).mean() > 0.8
+    # the cost is a^T Cov_k[mu_k(s)] a with the sample covariance (ddof 1)
+    preds = np.stack([m.act(obs[:3]) for m in members]).astype(np.float64)
+    for i in range(3):
+        a = acts[i].astype(np.float64)
+        assert costs[i] == pytest.approx(a @ np.cov(preds[:, i, :].T) @ a, rel=1e-6, abs=1e-12)
+
+
+def test_dril_discrete_cost_is_variance_of_member_probabilities():
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(300, 2)).astype(np.float32)
+    acts = (obs[:, 0] > 0).astype(np.int64)
+    space = gym.spaces.Discrete(2)
+    members = fit_bootstrap_ensemble(obs, acts, space, DRILConfig(
+        ensemble_epochs=2, ensemble_hidden=(16, 16), n_members=3), seed=1)
+    cost = DisagreementCost(members, space)(obs[:10], acts[:10])
+    p = np.exp(np.stack([m.member_log_probs(obs[:10], acts[:10])[0] for m in members]))
+    np.testing.assert_allclose(cost, p.var(0, ddof=1))
+
+
+# --------------------------------------------------------------------------------------------
+# end to end through the harness
+
+
+def _args(**kw) -> argparse.Namespace:
+    base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
+                filter=None, results=None, dry_run=False, no_report=True)
+    base.update(kw)
+    return argparse.Namespace(**base)
+
+
+def _run_suite(task: str, tmp_path, n_pairs: int):
+    """Every interaction method through the runner on pooled Table 1-style data (21 eps
+    levels x ``n_pairs`` pairs), smoke profile."""
+    load_methods()
+    suite = Suite(f"test-interaction-{task}", "interaction baselines, smoke",
+                  tuple(Variant(m, LABELS[m]) for m in sorted(NEEDS)), (task,), eps=(None,),
+                  n_pairs=(n_pairs,), pooled=True, default_profile="smoke")
+    SUITES.register(suite.name, suite)
+    try:
+        runner.main(_args(suite=suite.name, results=str(tmp_path)))
+    finally:
+        SUITES.unregister(suite.name)
+    return {r.method: r for r in read_records(tmp_path)}
+
+
+def _check_records(recs: dict) -> None:
+    smoke = PROFILES.spec("smoke")
+    assert set(recs) == set(NEEDS)
+    for name, rec in recs.items():
+        assert rec.status == "ok", (name, rec.error)
+        assert rec.given == sorted(NEEDS[name]), name  # what it declared, no rewards
+        assert rec.kind == "imitation"
+        assert 0 < rec.compute["env_steps"] <= smoke.env_steps, name
+        assert rec.compute["grad_steps"] > 0
+        assert len(rec.returns) == smoke.eval_episodes
+        assert rec.config["env_steps"] == smoke.env_steps
+
+
+def test_every_method_end_to_end_on_hopper(tmp_path):
+    if not (get_task("Hopper-v4").expert_dir / "card.json").exists():
+        pytest.skip("the Hopper-v4 expert card is not there yet (bench experts train)")
+    # 21 eps levels x 25 pairs = 525 pairs
+    _check_records(_run_suite("Hopper-v4", tmp_path, 25))
+
+
+@pytest.mark.slow
+def test_every_method_end_to_end_on_cartpole(tmp_path):
+    """Discrete actions through the same path."""
+    _check_records(_run_suite("CartPole-v1", tmp_path, 25))
