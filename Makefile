@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml constraints.txt
 install: $(STAMP)
 
 run: $(STAMP)  ## the main job: the quickstart suite and its report
-	$(VENV)/bin/bench run --suite quickstart
+	$(VENV)/bin/bench run --suite quickstart --jobs 2
 
 test: $(STAMP)  ## the CI test command (slow tests deselected)
 	OMP_NUM_THREADS=1 $(PY) -m pytest -m "not slow" -q

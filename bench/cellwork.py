@@ -19,7 +19,7 @@ import numpy as np
 from bench.access import method_input
 from bench.datasets import DatasetSpec, NoisyDataset, build, load, table1_spec
 from bench.evaluation import evaluate, policy_act
-from bench.experts import load_expert, package_versions
+from bench.experts import expert_hash, package_versions
 from bench.methods import Method, get_method
 from bench.records import ResultRecord
 from bench.suites import PROFILES, Cell, Profile
@@ -45,7 +45,10 @@ def dataset_spec(cell: Cell) -> DatasetSpec:
 
 
 def dataset_id(cell: Cell) -> str:
-    return dataset_spec(cell).dataset_id(load_expert(get_task(cell.task)).sha256)
+    """Id of the cell's dataset (depends on the shipped expert's hash)."""
+    task = get_task(cell.task)
+    task.card()  # a missing expert: one-line error naming `bench experts train`
+    return dataset_spec(cell).dataset_id(expert_hash(task))
 
 
 def make_method(cell: Cell, profile: Profile) -> Method:
@@ -131,7 +134,7 @@ def ensure_datasets(cells: list[Cell], n_envs: int = 16, progress=None) -> dict[
     seen: dict[str, str] = {}
     for cell in cells:
         spec = dataset_spec(cell)
-        ds_id = spec.dataset_id(load_expert(get_task(cell.task)).sha256)
+        ds_id = dataset_id(cell)
         if ds_id in seen:
             continue
         build(spec, n_envs=n_envs)

@@ -269,8 +269,11 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
         ))
     # checksum over what a reader will get back (stored dtypes), see load()
     stored = _arrays_from_buffers(buffers)
-    complete = [e.ret for e in episodes if e.terminations[-1] or
-                (e.truncations[-1] and e.length == task.make_env().spec.max_episode_steps)]
+    # the demonstrator's return counts only episodes that ended on their own or at the time
+    # limit, not the one the pair budget cut
+    limit = gym.spec(task.env_id).max_episode_steps
+    complete = [e.ret for e in episodes
+                if e.terminations[-1] or (e.truncations[-1] and e.length == limit)]
     meta = {
         "dataset_id": ds_id, "spec": spec.to_dict(), "expert_sha256": expert.sha256,
         "checksum": content_checksum(stored), "n_pairs": int(len(arrays["actions"])),

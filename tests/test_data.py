@@ -255,3 +255,31 @@ def test_data_list_and_info_cli(cartpole_ds):
     assert cartpole_ds.dataset_id in out.stdout
     out = _cli("data", "info", cartpole_ds.dataset_id)
     assert out.returncode == 0 and json.loads(out.stdout)["checksum"] == cartpole_ds.checksum
+
+
+@pytest.mark.parametrize("name", ["Hopper-v4", "CartPole-v1"])
+def test_expert_numpy_forward_matches_sb3(name):
+    import torch
+
+    from bench.experts import load_expert
+
+    expert = load_expert(get_task(name))
+    obs = np.random.default_rng(0).normal(size=(7, expert.policy.observation_space.shape[0]))
+    a, b = expert.dist_params(obs)
+    with torch.no_grad():
+        dist = expert.policy.get_distribution(torch.as_tensor(expert.normalize_obs(obs)))
+    if expert.discrete:
+        np.testing.assert_allclose(a, dist.distribution.probs.numpy(), atol=1e-5)
+    else:
+        np.testing.assert_allclose(a, dist.distribution.mean.numpy(), atol=1e-5)
+        np.testing.assert_allclose(b, dist.distribution.stddev.numpy(), atol=1e-5)
+
+
+def test_rollout_does_not_depend_on_vector_width():
+    from bench.evaluation import evaluate, random_act
+
+    task = get_task("Acrobot-v1")
+    _, space = task.spaces()
+    one = evaluate(task, random_act(space), 5, n_envs=1)
+    many = evaluate(task, random_act(space), 5, n_envs=4)
+    assert one.returns == many.returns and one.lengths == many.lengths
