@@ -322,6 +322,8 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
         },
         "mean_episode_length": float(np.mean(stoch.lengths)),
     }
+    if meta.get("history"):
+        card["history"] = meta["history"]
     atomic_write_text(task.expert_dir / "card.json", json.dumps(card, indent=2, default=str))
     return card
 
