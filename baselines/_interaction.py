@@ -33,6 +33,21 @@ Variable horizon (``horizon``, a config field of every method):
   a wrapper that raises on an early termination).  Right for tasks that never terminate early
   (HalfCheetah), where it changes nothing but guards the assumption.
 
+PPO per profile (:class:`InteractionConfig` holds the sources of each value):
+
+==========  ==========  ======  =======  ======  =====================================
+profile     env steps   n_envs  n_steps  epochs  everything else
+==========  ==========  ======  =======  ======  =====================================
+paper       1,000,000   1       2048     10      minibatch 64, Adam 3e-4, gamma 0.99,
+quick       200,000     1       2048     10      GAE 0.95, clip 0.2, ent 0, vf 0.5,
+smoke       2,048       2       1024     2       grad clip 0.5, 64x64 tanh actor/critic
+==========  ==========  ======  =======  ======  =====================================
+
+Whole rollouts only: paper uses 488 rollouts = 999,424 steps, quick 97 = 198,656, smoke 1.
+Pre-training budgets (2IWIL's classifier, T-REX's reward nets, DRIL's ensemble and warm
+start) scale with the profile's BC epochs (paper 500 = the reference values, quick 100 =
+a fifth, smoke 2 = a floor); see :func:`scaled` and each method's ``configure``.
+
 Discriminator convention (GAIL, 2IWIL, IC-GAIL): imitation's.  The discriminator's logit is
 HIGH for the "real" class (label 1: the demonstrations; IC-GAIL: the unlabelled
 demonstrations) and low for the "fake" class (label 0: the agent), and the agent's reward is

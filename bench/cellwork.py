@@ -57,6 +57,24 @@ def make_method(cell: Cell, profile: Profile) -> Method:
     return cls(cls.configure(profile, dict(cell.overrides)))
 
 
+def rebuild_method(record: ResultRecord) -> Method:
+    """The method of a stored record, with exactly the config that produced it."""
+    cls = get_method(record.method)
+    return cls(cls.Config.from_dict(record.config))
+
+
+def rebuild_cell(record: ResultRecord) -> Cell:
+    """The cell of a stored record (rerunning it reproduces the record's dataset and fit)."""
+    from bench.suites import SUITES
+
+    suite = SUITES.spec(record.suite)
+    for cell in suite.cells(PROFILES.spec(record.profile)):
+        if cell.cell_id == record.cell_id:
+            return cell
+    raise ValueError(f"record {record.cell_id} is not a cell of suite {record.suite!r} "
+                     f"under profile {record.profile!r} any more")
+
+
 def _demonstrator(ds: NoisyDataset) -> dict:
     task = get_task(ds.spec.task)
     ret = ds.meta["demonstrator_return"]["mean"]
@@ -79,6 +97,14 @@ def _failed(cell: Cell, job: Job, method: Method | None, exc: BaseException,
     return _record(cell, job, method, "failed", dataset=dataset or {},
                    error={"type": type(exc).__name__, "message": str(exc)[:2000],
                           "traceback": traceback.format_exc()})
+
+
+def _jsonable(obj):
+    """``obj`` with numpy scalars/arrays turned into plain JSON values."""
+    import json
+
+    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist")
+                                 else str(o)))
 
 
 def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
@@ -119,6 +145,7 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             records.append(_record(
                 cell, job, method, "ok", dataset=_demonstrator(ds),
                 given=sorted(method.needs), returns=list(ev.returns), normalized=normalized,
+                fit_info=_jsonable(fit.info),
                 compute={"wall_s": round(fit_wall + ev.wall_s, 3),
                          "fit_wall_s": round(fit_wall, 3), "eval_wall_s": round(ev.wall_s, 3),
                          "env_steps": int(fit.env_steps), "grad_steps": int(fit.grad_steps),

@@ -42,6 +42,8 @@ class ResultRecord:
         returns, normalized: per evaluation episode.
         compute: {"wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps",
             "eval_env_steps", "batched_fits"}.
+        fit_info: what the method reported about its fit (per-iteration loss and weight
+            statistics for BCND, classifier risk, thresholds, ...).
     """
 
     cell_id: str
@@ -62,6 +64,7 @@ class ResultRecord:
     returns: list[float] = field(default_factory=list)
     normalized: list[float] = field(default_factory=list)
     compute: dict[str, Any] = field(default_factory=dict)
+    fit_info: dict[str, Any] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=dict)
     git_commit: str = ""
     created: str = ""

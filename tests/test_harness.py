@@ -192,7 +192,15 @@ def test_smoke_suite_end_to_end_and_resume(tmp_path):
     bcnd = next(r for r in recs if r.method == "bcnd")
     assert bcnd.compute["grad_steps"] > 0 and bcnd.config["n_iterations"] == 5
     assert bcnd.config["epochs"] == PROFILES.spec("smoke").epochs
+    stats = bcnd.fit_info["iterations"]  # the per-iteration hook reaches the record
+    assert [s["iteration"] for s in stats] == [1, 2, 3, 4, 5]
+    assert all(0 < s["ess"] <= 1 for s in stats)
     assert (tmp_path / "report").exists()
+    from bench.cellwork import rebuild_cell, rebuild_method
+
+    rebuilt = rebuild_method(bcnd)
+    assert rebuilt.config.to_dict() == bcnd.config and rebuilt.name == "bcnd"
+    assert rebuild_cell(bcnd).cell_id == bcnd.cell_id
     mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "records").glob("*.json")}
     runner.main(_args(results=str(tmp_path)))  # everything done: nothing recomputed
     assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "records").glob("*.json")} == mtimes

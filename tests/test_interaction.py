@@ -156,7 +156,7 @@ def test_policy_adapter_discrete_returns_int64():
 # discriminator sign: demo-like pairs must earn more reward
 
 
-def _gail_parts(term_fn=None):
+def _gail_parts(folder, term_fn=None):
     """A GAIL (or WeightedGAIL) on Pendulum with synthetic demonstrations around obs ~ +1."""
     from imitation.algorithms.adversarial.gail import GAIL
     from imitation.data.types import Transitions
@@ -179,7 +179,7 @@ def _gail_parts(term_fn=None):
     trainer = cls(demonstrations=demos, demo_batch_size=128, venv=venv, gen_algo=ppo,
                   reward_net=ia.basic_reward_net(cfg, data),
                   disc_opt_kwargs={"lr": 1e-3},
-                  custom_logger=imit_logger.configure(None, format_strs=[]),
+                  custom_logger=imit_logger.configure(folder, format_strs=[]),
                   allow_variable_horizon=True, **extra)
     return trainer, demos
 
@@ -196,10 +196,10 @@ def _reward(trainer, samples: dict) -> float:
         samples["obs"], samples["acts"], samples["next_obs"], samples["dones"]).mean())
 
 
-def test_gail_discriminator_rewards_demo_like_pairs():
+def test_gail_discriminator_rewards_demo_like_pairs(tmp_path):
     from imitation.util import networks
 
-    trainer, demos = _gail_parts()
+    trainer, demos = _gail_parts(tmp_path)
     for i in range(150):
         expert = {k: getattr(demos, k)[:128] for k in ("obs", "acts", "next_obs", "dones")}
         with networks.training(trainer.reward_train):
@@ -210,7 +210,7 @@ def test_gail_discriminator_rewards_demo_like_pairs():
     assert _reward(trainer, demo_like) > _reward(trainer, agent_like) + 1.0
 
 
-def test_weighted_discriminators_reward_the_optimal_part():
+def test_weighted_discriminators_reward_the_optimal_part(tmp_path):
     """IC-GAIL's loss: unlabelled (optimal A + non-optimal B) real, agent C and the labelled
     (1 - r)-weighted B fake: reward A > B > C.  2IWIL's: demos weighted by r/mean r."""
     from imitation.util import networks
@@ -238,7 +238,7 @@ def test_weighted_discriminators_reward_the_optimal_part():
         return [as_term(unl, True), as_term(gen, False, alpha),
                 as_term(lab, False, (1 - alpha) / (1 - r.mean()), 1 - r)]
 
-    trainer, _ = _gail_parts(icgail_terms)
+    trainer, _ = _gail_parts(tmp_path / "ic", icgail_terms)
     for i in range(200):
         with networks.training(trainer.reward_train):
             trainer.train_disc(gen_samples=_agent_samples(128, -1.0, -1.5, 5000 + i))
@@ -253,7 +253,7 @@ def test_weighted_discriminators_reward_the_optimal_part():
         conf = np.r_[np.full(n // 2, 0.95), np.full(n // 2, 0.05)]
         return [as_term(gen, False), as_term(d, True, 1.0, conf / conf.mean())]
 
-    trainer, _ = _gail_parts(iwil_terms)
+    trainer, _ = _gail_parts(tmp_path / "iwil", iwil_terms)
     for i in range(200):
         with networks.training(trainer.reward_train):
             trainer.train_disc(gen_samples=_agent_samples(128, -1.0, -1.5, 7000 + i))
@@ -389,6 +389,23 @@ def test_dril_discrete_cost_is_variance_of_member_probabilities():
     cost = DisagreementCost(members, space)(obs[:10], acts[:10])
     p = np.exp(np.stack([m.member_log_probs(obs[:10], acts[:10])[0] for m in members]))
     np.testing.assert_allclose(cost, p.var(0, ddof=1))
+
+
+@pytest.mark.parametrize("name", ["gail", "dril"])
+def test_fits_repeat_under_a_seed(name, cartpole_ds):
+    """Same data, same seed: the same policy (env, torch and numpy draws are all seeded)."""
+    from bench.access import method_input
+
+    load_methods()
+    cls = METHODS.spec(name)
+    cfg = cls.configure(PROFILES.spec("smoke"), {"env_steps": 512})
+    obs = cartpole_ds.observations[:64].astype(np.float32)
+    fits = [cls(cfg).fit(method_input(cartpole_ds, cls.needs, seed=3, env_step_budget=512))
+            for _ in range(2)]
+    assert [f.env_steps for f in fits] == [512, 512]
+    p0, p1 = (torch.nn.utils.parameters_to_vector(f.policy.policy.parameters()) for f in fits)
+    torch.testing.assert_close(p0, p1, rtol=0, atol=0)
+    np.testing.assert_array_equal(fits[0].policy.act(obs), fits[1].policy.act(obs))
 
 
 # --------------------------------------------------------------------------------------------
