@@ -224,12 +224,19 @@ def test_missing_expert_error(tmp_path):
     assert "bench experts train Hopper-v4" in out.stderr
 
 
-def test_every_task_has_a_card_with_references():
-    for name in TASKS:
-        card = get_task(name).card()
-        refs = card["references"]
-        assert card["evaluation"]["episodes"] >= 100
-        assert refs["expert"]["mean"] > refs["random"]["mean"]
+@pytest.mark.parametrize("name", sorted(TASKS))
+def test_shipped_expert_card_has_references(name):
+    task = get_task(name)
+    if not (task.expert_dir / "card.json").exists():
+        pytest.skip(f"no expert shipped for {name} yet (see the README's expert table)")
+    card = task.card()
+    refs = card["references"]
+    assert card["evaluation"]["episodes"] >= 100
+    assert refs["expert"]["mean"] > refs["random"]["mean"]
+    from bench.experts import file_sha256
+
+    for fname, digest in card["files"].items():  # the card describes the shipped weights
+        assert file_sha256(task.expert_dir / fname) == digest
 
 
 def test_patched_acrobot_matches_upstream_dynamics(monkeypatch):
