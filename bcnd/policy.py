@@ -144,9 +144,11 @@ class EnsemblePolicy:
         Returns:
             Box: float32 (n, A) or (A,); Discrete: int64 (n,) or a 0-d array.
         """
+        spec = self.action_spec
+        if deterministic and self.device.type == "cpu":
+            return self._act_numpy(obs)
         x, single = self._obs_tensor(obs)
         out = self._outputs(x)
-        spec = self.action_spec
         if deterministic:
             if spec.is_box:
                 actions = out.mean(0).cpu().numpy().astype(np.float64)
@@ -169,6 +171,36 @@ class EnsemblePolicy:
                 actions = np.minimum((cdf < u).sum(axis=1), spec.dim - 1) + spec.start
         if spec.is_box:
             actions = np.clip(actions, spec.low, spec.high).astype(np.float32)
+        return actions[0] if single else actions
+
+    def _act_numpy(self, obs: Any) -> np.ndarray:
+        """Deterministic actions with numpy matrices.
+
+        Evaluation calls ``act`` once per environment step on a handful of rows, where torch's
+        per-operation dispatch costs more than the arithmetic; the same float32 network in
+        numpy is several times faster there (actions agree to float32 rounding).
+        """
+        if getattr(self, "_np_layers", None) is None:
+            self._np_layers = [(w.cpu().numpy(), b.cpu().numpy())
+                               for w, b in zip(self._net.weights, self._net.biases)]
+            self._np_mean = np.asarray(self.standardizer.mean, np.float64)
+            self._np_std = np.asarray(self.standardizer.std, np.float64)
+        arr = np.asarray(obs)
+        single = arr.ndim == 1
+        arr = check_observations(arr[None, :] if single else arr, self.obs_dim)
+        h = ((arr - self._np_mean) / self._np_std).astype(np.float32)[None]
+        last = len(self._np_layers) - 1
+        for i, (w, b) in enumerate(self._np_layers):
+            h = np.matmul(h, w) + b
+            if i < last:
+                h = np.tanh(h) if self.config.activation == "tanh" else np.maximum(h, 0.0)
+        spec = self.action_spec
+        if spec.is_box:
+            actions = np.clip(h.mean(0, dtype=np.float64), spec.low, spec.high).astype(np.float32)
+        else:
+            z = np.exp(h - h.max(-1, keepdims=True))
+            probs = (z / z.sum(-1, keepdims=True)).mean(0)
+            actions = probs.argmax(-1).astype(np.int64) + spec.start
         return actions[0] if single else actions
 
     @torch.no_grad()

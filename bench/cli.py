@@ -134,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--quick", action="store_true")
     pf.add_argument("--task", default="Hopper-v4")
     pf.add_argument("--pairs", type=int, default=50_000)
-    pf.add_argument("--episodes", type=int, default=32)
+    pf.add_argument("--episodes", type=int, default=64)
     pf.set_defaults(func=_cmd_perf)
 
     run = sub.add_parser("run", help="run a suite of cells")

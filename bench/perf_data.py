@@ -46,17 +46,35 @@ def run(task: str = "Hopper-v4", pairs: int = 50_000, n_envs: int = 16) -> dict:
 
 
 def run_eval(task: str = "Hopper-v4", episodes: int = 32, n_envs: int = 16) -> dict:
-    """Seeded evaluation of the shipped expert vs the raw step rate."""
-    from bench.evaluation import evaluate
+    """Seeded evaluation vs the raw step rate: the expert, and a K=5 BCND ensemble.
+
+    The ensemble is the policy type suites evaluate; it is fitted for 30 epochs on the
+    expert's own clean demonstrations (its speed, not its score, is measured).
+    """
+    import numpy as np
+
+    from bcnd import BCND, BCNDConfig
+    from bench.evaluation import evaluate, policy_act
     from bench.experts import load_expert
+    from bench.rollout import rollout
 
     t = get_task(task)
     expert = load_expert(t)
     raw = raw_step_rate(t, steps=10_000)
     res = evaluate(t, expert.sample, episodes, n_envs=n_envs)
-    rate = res.steps_per_second
-    print(f"{task}: raw env {raw:,.0f} steps/s | evaluation {rate:,.0f} steps/s "
-          f"({episodes} episodes, {n_envs} envs, batched expert inference) | "
-          f"ratio {rate / raw:.2f}")
-    return {"task": task, "raw_steps_per_s": round(raw), "eval_steps_per_s": round(rate),
-            "ratio": round(rate / raw, 3)}
+    demos = rollout(t, lambda o, r: (expert.sample(o, r), np.zeros(len(r), bool)),
+                    base_seed=99, stream=0, pair_budget=5_000, n_envs=n_envs)
+    obs = np.concatenate([np.asarray(e.observations[:-1]) for e in demos])
+    acts = np.concatenate([np.asarray(e.actions) for e in demos])
+    policy = BCND(BCNDConfig(epochs=30, n_iterations=1), action_space=t.spaces()[1]).fit(obs,
+                                                                                         acts)
+    ens = evaluate(t, policy_act(policy), episodes, n_envs=n_envs)
+    out = {"task": task, "raw_steps_per_s": round(raw),
+           "expert_eval_steps_per_s": round(res.steps_per_second),
+           "ensemble_eval_steps_per_s": round(ens.steps_per_second)}
+    for name, r in (("expert (numpy MLP)", res), ("BCND K=5 ensemble", ens)):
+        print(f"{task}: raw env {raw:,.0f} steps/s | evaluation of the {name} "
+              f"{r.steps_per_second:,.0f} steps/s ({episodes} episodes of mean length "
+              f"{np.mean(r.lengths):.0f}, {n_envs} envs, one batched policy call per step, "
+              f"env creation included) | ratio {r.steps_per_second / raw:.2f}")
+    return out
