@@ -267,7 +267,11 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
                 checkpoint(self.num_timesteps)
             return True
 
-    model.learn(total_timesteps=total, callback=Checkpoint(), reset_num_timesteps=not resume)
+    # SB3 adds total_timesteps to the steps already taken when it does not reset them
+    remaining = total - model.num_timesteps if resume else total
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=Checkpoint(),
+                    reset_num_timesteps=not resume)
     checkpoint(int(model.num_timesteps))
     meta = {"task": task.name, "seed": seed, "timesteps": int(model.num_timesteps),
             "selected_checkpoint_steps": best["steps"],
