@@ -84,9 +84,11 @@ class Task:
         """The expert's card (raises a one-line error naming the fix when it is missing)."""
         path = self.expert_dir / "card.json"
         if not path.exists():
+            started = (self.expert_dir / "_checkpoints" / "model.zip").exists()
+            resume = " --resume" if started else ""
             raise FileNotFoundError(
                 f"no expert for {self.name} at {self.expert_dir}; "
-                f"train one with `bench experts train {self.name}`"
+                f"train one with `bench experts train {self.name}{resume}`"
             )
         return json.loads(path.read_text())
 
