@@ -187,8 +187,8 @@ def bar_figure(agg: pd.DataFrame, suite: str, out_dir: Path) -> FigureFile | Non
 
 def _save(fig, out_dir: Path, stem: str, title: str) -> FigureFile:
     png, pdf = out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"
-    save_figure(fig, png, dpi=150)
-    save_figure(fig, pdf)
+    save_figure(fig, png, dpi=150, bbox_inches="tight")
+    save_figure(fig, pdf, bbox_inches="tight")
     return FigureFile(title, png, pdf)
 
 
