@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, ClassVar
 
+import numpy as np
+
 from bcnd import BCND, BCNDConfig
 from bench.methods import FitResult, Info, Method, MethodInput, register_method
 
@@ -27,8 +29,9 @@ def member_samples(cfg: BCNDConfig, n_pairs: float) -> float:
     return cfg.n_trained * per_member * cfg.epochs * cfg.n_iterations
 
 
-class _BCFamily(Method):
-    """Shared adapter: the profile sets the epochs, the cell's seed seeds the fit."""
+class BCFamily(Method):
+    """Shared adapter of the ``bcnd`` trainer: the profile sets the epochs, the cell's seed
+    seeds the fit; ``preset`` picks the configuration, ``training_pairs`` the data."""
 
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS})
     Config: ClassVar[type] = BCNDConfig
@@ -56,34 +59,41 @@ class _BCFamily(Method):
         return member_samples(cls.configure(profile, dict(cell.overrides)),
                               pairs_of(cell)) / MEMBER_SAMPLES_PER_S
 
+    def training_pairs(self, data: MethodInput) -> tuple[np.ndarray, np.ndarray]:
+        """The (observations, actions) this method clones; subclasses may select a subset."""
+        return data.observations, data.actions
+
     def fit(self, data: MethodInput) -> FitResult:
+        """Fit one cell (see :meth:`fit_many`)."""
         return self.fit_many([data])[0]
 
     def fit_many(self, datas: list[MethodInput]) -> list[FitResult]:
+        """Fit several cells as one batched program, each on its own training pairs."""
+        subsets = [self.training_pairs(d) for d in datas]
         trainer = BCND(self.config, action_space=datas[0].action_space)
-        policies = trainer.fit_many([(d.observations, d.actions) for d in datas],
-                                    seeds=[d.seed for d in datas])
+        policies = trainer.fit_many(subsets, seeds=[d.seed for d in datas])
         return [FitResult(p, grad_steps=p.total_member_grad_steps,
-                          info={"iterations": [dataclasses.asdict(s) for s in p.training_stats]})
-                for p in policies]
+                          info={"training_pairs": int(len(obs)), "pairs": int(len(d.actions)),
+                                "iterations": [dataclasses.asdict(s) for s in p.training_stats]})
+                for p, (obs, _), d in zip(policies, subsets, datas)]
 
 
 @register_method
-class BCSingle(_BCFamily):
+class BCSingle(BCFamily):
     name = "bc-single"
     description = "plain BC: one Gaussian/softmax policy trained on all of D"
     preset = "bc_single"
 
 
 @register_method
-class BCEnsemble(_BCFamily):
+class BCEnsemble(BCFamily):
     name = "bc-ensemble"
     description = "K=5 BC policies, each on all of D from its own initialisation"
     preset = "bc_ensemble"
 
 
 @register_method
-class BCNDMethod(_BCFamily):
+class BCNDMethod(BCFamily):
     name = "bcnd"
     description = "BCND (Sasaki & Yamashina 2021): K=5, M=5, weights pi_old(a|s) * eta"
     preset = "paper"

@@ -35,7 +35,7 @@ def _args(suite: str, results: Path) -> argparse.Namespace:
 
 
 class _SpyBCND:
-    """Stands in for ``bcnd.BCND`` inside ``baselines.oracle``: records what it trains on."""
+    """Stands in for ``bcnd.BCND`` inside ``baselines.bc``: records what it trains on."""
 
     seen: list[tuple[np.ndarray, np.ndarray]] = []
 
@@ -50,15 +50,15 @@ class _SpyBCND:
 
 
 def _run_suite(suite: Suite, results: Path) -> dict[str, object]:
-    """Register ``suite``, run it with the oracle's trainer spied on, return records by label."""
-    import baselines.oracle as oracle
+    """Register ``suite``, run it with the BC family's trainer spied on, return records by label."""
+    import baselines.bc as bc
 
     load_methods()
     SUITES.register(suite.name, suite)
     _SpyBCND.seen = []
     try:
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(oracle, "BCND", _SpyBCND)
+            mp.setattr(bc, "BCND", _SpyBCND)
             runner.main(_args(suite.name, results))
     finally:
         SUITES.unregister(suite.name)
@@ -152,8 +152,9 @@ def test_bc_clean_trains_on_clean_pairs_only(discrete_records):
     ds = _dataset("CartPole-v1", "uniform", 0.3)
     clean = ~ds.nonoptimal
     assert 0 < clean.sum() < ds.n_pairs  # the check below means something
-    assert len(seen) == 1  # bc-single uses its own trainer, only bc-clean is spied on
-    obs, acts = seen[0]
+    # one fit on all pairs (BC-Single), one on the clean pairs only (BC-Clean)
+    assert sorted(len(o) for o, _ in seen) == [clean.sum(), ds.n_pairs]
+    obs, acts = min(seen, key=lambda pair: len(pair[0]))
     assert len(obs) == clean.sum()
     np.testing.assert_array_equal(obs, ds.observations[clean].astype(np.float32))
     np.testing.assert_array_equal(acts, ds.actions[clean])
@@ -275,7 +276,7 @@ def test_box_references_end_to_end(box_records):
     assert recs["d3rlpy-BC"].given == ["pairs"]
     assert recs["BC-Single"].given == ["pairs"]
     ds = _dataset("Hopper-v4", "uniform", 0.3)
-    assert len(seen) == 1 and len(seen[0][0]) == (~ds.nonoptimal).sum()
+    assert sorted(len(o) for o, _ in seen) == [(~ds.nonoptimal).sum(), ds.n_pairs]
 
 
 @needs_hopper
