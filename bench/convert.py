@@ -107,7 +107,10 @@ def arrays_to_mdp_dataset(observations: np.ndarray, actions: np.ndarray, rewards
     and a discrete size from the largest action seen).  Every episode must end with a
     termination or a truncation: d3rlpy silently drops pairs after the last of them.  A step
     both terminated and truncated (gymnasium allows it at the time limit) counts as terminated:
-    d3rlpy refuses a step flagged as both.
+    d3rlpy refuses a step flagged as both.  d3rlpy stores no final next-observation, so it
+    samples the last pair of a truncated episode (time limit, or the pair budget ending an
+    episode) for no TD transition: each such episode offers one pair fewer to d3rlpy's
+    learners than to the imitation methods.  Left as d3rlpy defines it.
     """
     from d3rlpy.constants import ActionSpace
     from d3rlpy.dataset import MDPDataset
