@@ -39,6 +39,8 @@ OBS_DIM, ACT_DIM, N_PAIRS = 11, 3, 50_000
 HIDDEN = (100, 100)
 BATCH = 128
 PAPER_EPOCHS, PAPER_ITERS, K = 500, 5, 5
+# disjoint splits: every epoch of every iteration is N member-samples per fit
+PAPER_MEMBER_SAMPLES = N_PAIRS * PAPER_EPOCHS * PAPER_ITERS
 
 
 def synthetic_hopper(n: int = N_PAIRS, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -223,6 +225,10 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
         "imitation_flops": imitation_sps * fps,
         "bcnd_flops": ours["member_samples_per_s"] * fps,
         "bcnd_fit_many4_flops": many["member_samples_per_s"] * fps,
+        # Compute ceilings: what 100% of the measured peak would allow, for the targets.
+        "ceiling_ratio_per_member_vs_imitation": max(peak, peak_after) / (fps * K)
+        / imitation_sps,
+        "paper_fit_floor_s": PAPER_MEMBER_SAMPLES * fps / max(peak, peak_after),
         "paper_fit": paper,
         "peak_rss_mb": rss_mb,
         "peak_cuda_mb": cuda_mb,
@@ -271,11 +277,14 @@ def _print_table(r: dict[str, Any]) -> None:
         ("  same, over CPU time", f"{r['ratio_total_vs_imitation_cpu_time']:7.1f}x"),
         ("ratio per member / imitation", f"{r['ratio_per_member_vs_imitation']:7.1f}x"),
         ("ratio 4 fits / imitation", f"{r['ratio_fit_many4_vs_imitation']:7.1f}x"),
+        ("  per-member ratio at 100% peak",
+         f"{r['ceiling_ratio_per_member_vs_imitation']:7.1f}x (compute ceiling)"),
         ("imitation FLOP/s", pct(r["imitation_flops"])),
         ("BCND FLOP/s", pct(r["bcnd_flops"])),
         ("BCND 4 fits FLOP/s", pct(r["bcnd_fit_many4_flops"])),
         ("paper-scale fit (125M m-s)", f"{paper['wall_s']:7.1f} s wall ({how})"),
         ("  same, CPU time", f"{paper['cpu_s']:7.1f} s"),
+        ("  same at 100% peak", f"{r['paper_fit_floor_s']:7.1f} s (compute floor)"),
         ("peak RSS", f"{r['peak_rss_mb']:7.0f} MB"),
     ]
     if r["peak_cuda_mb"] is not None:
