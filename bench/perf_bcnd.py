@@ -75,6 +75,37 @@ def matmul_peak(device: torch.device, size: int = 1024, reps: int = 10) -> float
     return 2 * size**3 / best
 
 
+def step_matmul_flops(
+    device: torch.device, sizes: tuple[int, ...] = (OBS_DIM, *HIDDEN, ACT_DIM), reps: int = 200
+) -> float:
+    """FLOP/s of one training step's matrix products alone, at the trainer's shapes.
+
+    The K members' forward products, weight gradients and input gradients as the batched
+    trainer issues them (``bmm`` over K stacked (BATCH, in) x (in, out) blocks): the ceiling
+    the trainer could reach if every other operation were free.
+    """
+    xs = [torch.randn(K, BATCH, i, device=device) for i in sizes[:-1]]
+    ws = [torch.randn(K, i, o, device=device) for i, o in zip(sizes[:-1], sizes[1:])]
+    gs = [torch.randn(K, BATCH, o, device=device) for o in sizes[1:]]
+
+    def step() -> None:
+        for x, w, g in zip(xs, ws, gs):
+            torch.bmm(x, w)
+            torch.bmm(x.transpose(1, 2), g)
+        for w, g in zip(ws[1:], gs[1:]):
+            torch.bmm(g, w.transpose(1, 2))
+
+    best = float("inf")
+    for _ in range(3):
+        _sync(device)
+        start = time.perf_counter()
+        for _ in range(reps):
+            step()
+        _sync(device)
+        best = min(best, (time.perf_counter() - start) / reps)
+    return flops_per_sample(sizes) * K * BATCH / best
+
+
 def imitation_bc_throughput(
     obs: np.ndarray, acts: np.ndarray, n_batches: int, device: torch.device
 ) -> dict[str, float]:
@@ -194,6 +225,7 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
     fps = flops_per_sample()
 
     peak = matmul_peak(dev)
+    shape_flops = step_matmul_flops(dev)
     imitation = imitation_bc_throughput(obs, acts, 200 if quick else 1000, dev)
     imitation_sps = imitation["samples_per_s"]
     ours = bcnd_throughput(obs, acts, 4 if quick else 20, dev)
@@ -229,6 +261,8 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
         "ceiling_ratio_per_member_vs_imitation": max(peak, peak_after) / (fps * K)
         / imitation_sps,
         "paper_fit_floor_s": PAPER_MEMBER_SAMPLES * fps / max(peak, peak_after),
+        "step_matmul_flops": shape_flops,
+        "paper_fit_matmul_floor_s": PAPER_MEMBER_SAMPLES * fps / shape_flops,
         "paper_fit": paper,
         "peak_rss_mb": rss_mb,
         "peak_cuda_mb": cuda_mb,
@@ -285,6 +319,8 @@ def _print_table(r: dict[str, Any]) -> None:
         ("paper-scale fit (125M m-s)", f"{paper['wall_s']:7.1f} s wall ({how})"),
         ("  same, CPU time", f"{paper['cpu_s']:7.1f} s"),
         ("  same at 100% peak", f"{r['paper_fit_floor_s']:7.1f} s (compute floor)"),
+        ("trainer-shape bmm alone", pct(r["step_matmul_flops"])),
+        ("  paper-scale fit, bmm alone", f"{r['paper_fit_matmul_floor_s']:7.1f} s"),
         ("peak RSS", f"{r['peak_rss_mb']:7.0f} MB"),
     ]
     if r["peak_cuda_mb"] is not None:
