@@ -57,7 +57,12 @@ class BCFamily(Method):
     @classmethod
     def estimate_seconds(cls, profile: Any, cell: Any) -> float:
         return member_samples(cls.configure(profile, dict(cell.overrides)),
-                              pairs_of(cell)) / MEMBER_SAMPLES_PER_S
+                              cls.estimated_pairs(cell)) / MEMBER_SAMPLES_PER_S
+
+    @classmethod
+    def estimated_pairs(cls, cell: Any) -> float:
+        """Pairs :meth:`training_pairs` will return for ``cell`` (for cost estimates)."""
+        return pairs_of(cell)
 
     def training_pairs(self, data: MethodInput) -> tuple[np.ndarray, np.ndarray]:
         """The (observations, actions) this method clones; subclasses may select a subset."""

@@ -11,7 +11,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.bc import MEMBER_SAMPLES_PER_S, BCFamily, member_samples, pairs_of
+from baselines.bc import BCFamily, pairs_of
 from bench.methods import Info, MethodInput, register_method
 
 
@@ -39,10 +39,9 @@ class BCClean(BCFamily):
     preset = "bc_single"
 
     @classmethod
-    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
-        clean = pairs_of(cell) * (1.0 - (cell.eps if cell.eps is not None else 0.5))
-        return member_samples(cls.configure(profile, dict(cell.overrides)),
-                              clean) / MEMBER_SAMPLES_PER_S
+    def estimated_pairs(cls, cell: Any) -> float:
+        """The expected clean share: 1 - eps (half of the pooled Table 1 data)."""
+        return pairs_of(cell) * (1.0 - (cell.eps if cell.eps is not None else 0.5))
 
     def training_pairs(self, data: MethodInput) -> tuple[np.ndarray, np.ndarray]:
         """Only the clean pairs (see :func:`clean_pairs`)."""

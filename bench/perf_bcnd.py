@@ -64,15 +64,20 @@ def matmul_peak(device: torch.device, size: int = 1024, reps: int = 10) -> float
     """Best-of fp32 matmul FLOP/s at the current thread count."""
     a = torch.randn(size, size, device=device)
     b = torch.randn(size, size, device=device)
+    return 2 * size**3 / _best_seconds(lambda: a @ b, device, reps)
+
+
+def _best_seconds(fn: Any, device: torch.device, reps: int) -> float:
+    """Best of 3 timings of ``reps`` calls of ``fn``: seconds per call."""
     best = float("inf")
     for _ in range(3):
         _sync(device)
         start = time.perf_counter()
         for _ in range(reps):
-            a @ b
+            fn()
         _sync(device)
         best = min(best, (time.perf_counter() - start) / reps)
-    return 2 * size**3 / best
+    return best
 
 
 def step_matmul_flops(
@@ -95,15 +100,7 @@ def step_matmul_flops(
         for w, g in zip(ws[1:], gs[1:]):
             torch.bmm(g, w.transpose(1, 2))
 
-    best = float("inf")
-    for _ in range(3):
-        _sync(device)
-        start = time.perf_counter()
-        for _ in range(reps):
-            step()
-        _sync(device)
-        best = min(best, (time.perf_counter() - start) / reps)
-    return flops_per_sample(sizes) * K * BATCH / best
+    return flops_per_sample(sizes) * K * BATCH / _best_seconds(step, device, reps)
 
 
 def imitation_bc_throughput(
@@ -232,6 +229,7 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
     many = bcnd_throughput(obs, acts, 1 if quick else 5, dev, n_fits=4)
     paper = paper_fit_time(obs, acts, dev, quick)
     peak_after = matmul_peak(dev)
+    best_peak = max(peak, peak_after)
 
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     cuda_mb = torch.cuda.max_memory_allocated() / 2**20 if dev.type == "cuda" else None
@@ -239,7 +237,7 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
         "quick": quick,
         "device": str(dev),
         "threads": torch.get_num_threads(),
-        "matmul_peak_flops": max(peak, peak_after),
+        "matmul_peak_flops": best_peak,
         "matmul_peak_flops_start_end": (peak, peak_after),
         "flops_per_member_sample": fps,
         "imitation_bc_samples_per_s": imitation_sps,
@@ -258,9 +256,8 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
         "bcnd_flops": ours["member_samples_per_s"] * fps,
         "bcnd_fit_many4_flops": many["member_samples_per_s"] * fps,
         # Compute ceilings: what 100% of the measured peak would allow, for the targets.
-        "ceiling_ratio_per_member_vs_imitation": max(peak, peak_after) / (fps * K)
-        / imitation_sps,
-        "paper_fit_floor_s": PAPER_MEMBER_SAMPLES * fps / max(peak, peak_after),
+        "ceiling_ratio_per_member_vs_imitation": best_peak / (fps * K) / imitation_sps,
+        "paper_fit_floor_s": PAPER_MEMBER_SAMPLES * fps / best_peak,
         "step_matmul_flops": shape_flops,
         "paper_fit_matmul_floor_s": PAPER_MEMBER_SAMPLES * fps / shape_flops,
         "paper_fit": paper,
