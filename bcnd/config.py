@@ -16,6 +16,7 @@ import torch
 SPLITS = ("disjoint", "full")
 WEIGHT_NORMS = ("eta", "none", "batch_mean", "eta_lr")
 ACTIVATIONS = ("tanh", "relu")
+PROGRAMS = ("script", "eager")
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,11 @@ class BCNDConfig:
         eval_batch_size: rows per forward pass when the old ensemble scores all of D.
         seed: base seed. Split, initialisation and minibatch order all derive from it.
         device: torch device string, e.g. ``"cpu"`` or ``"cuda"``/``"cuda:0"``.
+        program: how the minibatch steps run, which changes speed and never results:
+            ``"script"`` (default) runs each epoch's steps as one TorchScript call when every
+            member shares the learning rate and step count (see :mod:`bcnd.program`);
+            ``"eager"`` runs every step from Python. Both issue the same ATen calls in the
+            same order (the tests check they give identical parameters).
     """
 
     n_members: int = 5
@@ -85,6 +91,7 @@ class BCNDConfig:
     eval_batch_size: int = 16384
     seed: int = 0
     device: str = field(default="cpu")
+    program: str = "script"
 
     def __post_init__(self) -> None:
         # Lists arrive from JSON and from users; store tuples so the config stays hashable.
@@ -116,6 +123,7 @@ class BCNDConfig:
             raise ValueError(f"seed must be below 2**63, got {self.seed}")
         if not isinstance(self.device, str) or not self.device:
             raise ValueError(f"device must be a non-empty string, got {self.device!r}")
+        _check_choice("program", self.program, PROGRAMS)
         try:
             torch.device(self.device)
         except (RuntimeError, ValueError) as exc:

@@ -1,5 +1,8 @@
 """Policy heads: log-densities and the weighted-likelihood gradient for each member.
 
+The two ``*_loss_grad`` functions are TorchScript-compatible: :mod:`bcnd.program` compiles them
+into its scripted epoch.
+
 Box members are Gaussians N(mu(s), diag(exp(log_std))^2) with a state-independent log-std vector;
 Discrete members are softmax distributions over the network's logits. The training loss of a
 member on a minibatch is ``-sum_b coef_b * log pi(a_b|s_b)`` where ``coef`` already folds in the
@@ -69,9 +72,10 @@ def gaussian_loss_grad(
     sq = (coef_diff * diff).sum(1, keepdim=True)
     torch.addcmul(coef_sum, neg_inv_var, sq, out=grad_log_std)
     grad_mu = coef_diff.mul_(neg_inv_var)
-    loss = None
+    loss: torch.Tensor | None = None
     if want_loss:
-        const = log_std.sum(-1, keepdim=True) + 0.5 * log_std.shape[-1] * LOG_2PI
+        # math.log rather than LOG_2PI: TorchScript cannot read module-level floats.
+        const = log_std.sum(-1, keepdim=True) + 0.5 * log_std.shape[-1] * math.log(2.0 * math.pi)
         loss = (-0.5 * (neg_inv_var * sq).sum(-1, keepdim=True) + coef_sum * const).view(-1)
     return grad_mu, loss
 
@@ -83,7 +87,7 @@ def categorical_loss_grad(
 
     ``idx`` is (E, B, 1) int64, ``coef`` (E, B, 1).
     """
-    loss = None
+    loss: torch.Tensor | None = None
     if want_loss:
         logp = torch.log_softmax(logits, dim=-1).gather(-1, idx)
         loss = -(coef * logp).sum((1, 2))

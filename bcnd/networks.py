@@ -167,29 +167,32 @@ class StackedMLP:
 
     def forward_train(self, x: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
         """Like :meth:`forward` for (E, B, in) inputs; also returns the hidden activations."""
-        hidden = []
-        h = x
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases)):
-            h = torch.baddbmm(bias, h, weight)
-            if i < last:
-                h = self._act(h)
-                hidden.append(h)
-        return hidden, h
+        return mlp_forward_train(self.weights, self.biases, x, self.activation == "tanh")
 
     def backward(self, x: torch.Tensor, hidden: list[torch.Tensor], grad_out: torch.Tensor) -> None:
         """Write d loss / d (weights, biases) into :attr:`grad_flat` given d loss / d output.
 
         The ``extra`` block of the buffer is left to the caller (the head computes it).
         """
-        grad = grad_out
-        inputs = [x, *hidden]
-        for i in range(len(self.weights) - 1, -1, -1):
-            torch.bmm(inputs[i].transpose(1, 2), grad, out=self._grad_weights[i])
-            torch.sum(grad, dim=1, keepdim=True, out=self._grad_biases[i])
-            if i > 0:
-                grad = torch.bmm(grad, self.weights[i].transpose(1, 2))
-                grad = _activation_backward(self.activation, grad, inputs[i])
+        mlp_backward(
+            self.weights,
+            self._grad_weights,
+            self._grad_biases,
+            x,
+            hidden,
+            grad_out,
+            self.activation == "tanh",
+        )
+
+    @property
+    def grad_weights(self) -> list[torch.Tensor]:
+        """Per layer, the (E, in, out) view of :attr:`grad_flat` (after :meth:`enable_grads`)."""
+        return self._grad_weights
+
+    @property
+    def grad_biases(self) -> list[torch.Tensor]:
+        """Per layer, the (E, 1, out) view of :attr:`grad_flat` (after :meth:`enable_grads`)."""
+        return self._grad_biases
 
     def select(self, index: torch.Tensor) -> StackedMLP:
         """A new ensemble holding copies of the members at ``index`` (1-D long tensor)."""
@@ -202,8 +205,44 @@ class StackedMLP:
         )
 
 
-def _activation_backward(activation: str, grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
-    # The fused ATen kernels take the activation's output, which is what the forward kept.
-    if activation == "tanh":
-        return torch.ops.aten.tanh_backward(grad, out)
-    return torch.ops.aten.threshold_backward(grad, out, 0.0)
+# The two functions below are TorchScript-compatible (``bcnd.program`` compiles them into the
+# scripted epoch), so they take plain tensors and lists and a bool for the activation.
+
+
+def mlp_forward_train(
+    weights: list[torch.Tensor], biases: list[torch.Tensor], x: torch.Tensor, tanh: bool
+) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Forward pass of stacked MLPs on (E, B, in) inputs: (hidden activations, outputs)."""
+    hidden: list[torch.Tensor] = []
+    h = x
+    last = len(weights) - 1
+    for i in range(len(weights)):
+        h = torch.baddbmm(biases[i], h, weights[i])
+        if i < last:
+            h = torch.tanh_(h) if tanh else torch.relu_(h)
+            hidden.append(h)
+    return hidden, h
+
+
+def mlp_backward(
+    weights: list[torch.Tensor],
+    grad_weights: list[torch.Tensor],
+    grad_biases: list[torch.Tensor],
+    x: torch.Tensor,
+    hidden: list[torch.Tensor],
+    grad_out: torch.Tensor,
+    tanh: bool,
+) -> None:
+    """Write the weight and bias gradients of every layer given d loss / d output."""
+    grad = grad_out
+    inputs = [x] + hidden
+    for i in range(len(weights) - 1, -1, -1):
+        torch.bmm(inputs[i].transpose(1, 2), grad, out=grad_weights[i])
+        torch.sum(grad, dim=1, keepdim=True, out=grad_biases[i])
+        if i > 0:
+            grad = torch.bmm(grad, weights[i].transpose(1, 2))
+            # The fused ATen kernels take the activation's output, which the forward kept.
+            if tanh:
+                grad = torch.ops.aten.tanh_backward(grad, inputs[i])
+            else:
+                grad = torch.ops.aten.threshold_backward(grad, inputs[i], 0.0)

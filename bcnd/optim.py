@@ -21,7 +21,13 @@ import torch
 
 
 class StackedAdam:
-    """Adam over a flat parameter buffer and its gradient buffer of the same layout."""
+    """Adam over a flat parameter buffer and its gradient buffer of the same layout.
+
+    Attributes:
+        exp_avg, exp_avg_sq: Adam's moments, same layout as ``params``.
+        fused_step: the fused kernel's step counter (0-d float tensor) since :meth:`reset`.
+        has_fused: whether ``torch._fused_adam_`` runs on this device (else the tensor path).
+    """
 
     def __init__(
         self,
@@ -47,28 +53,32 @@ class StackedAdam:
         self.eps = float(eps)
         self.exp_avg = torch.zeros_like(params)
         self.exp_avg_sq = torch.zeros_like(params)
-        self._fused_step = torch.zeros((), device=params.device)
-        self._has_fused = _fused_adam_works(params.device)
+        self.fused_step = torch.zeros((), device=params.device)
+        self.has_fused = _fused_adam_works(params.device)
+
+    def fused_lists(self) -> tuple[list[torch.Tensor], ...]:
+        """([params], [grads], [exp_avg], [exp_avg_sq], [fused_step]) for ``_fused_adam_``."""
+        return [self.params], [self.grads], [self.exp_avg], [self.exp_avg_sq], [self.fused_step]
 
     def reset(self) -> None:
         """Forget the moments (each BCND iteration starts a fresh optimiser)."""
         self.exp_avg.zero_()
         self.exp_avg_sq.zero_()
-        self._fused_step.zero_()
+        self.fused_step.zero_()
 
     def shared_step(self, lr: float, t: int) -> None:
         """One update with a learning rate and step count t shared by every member.
 
         Steps must be numbered 1, 2, ... since the last :meth:`reset`, one call per t.
         """
-        if self._has_fused:
-            self._fused_step.add_(1.0)
+        if self.has_fused:
+            self.fused_step.add_(1.0)
             _fused_adam(
                 self.params,
                 self.grads,
                 self.exp_avg,
                 self.exp_avg_sq,
-                self._fused_step,
+                self.fused_step,
                 lr,
                 self.beta1,
                 self.beta2,

@@ -181,8 +181,10 @@ class EnsemblePolicy:
         numpy is several times faster there (actions agree to float32 rounding).
         """
         if getattr(self, "_np_layers", None) is None:
-            self._np_layers = [(w.cpu().numpy(), b.cpu().numpy())
-                               for w, b in zip(self._net.weights, self._net.biases)]
+            self._np_layers = [
+                (w.cpu().numpy(), b.cpu().numpy())
+                for w, b in zip(self._net.weights, self._net.biases)
+            ]
             self._np_mean = np.asarray(self.standardizer.mean, np.float64)
             self._np_std = np.asarray(self.standardizer.std, np.float64)
         arr = np.asarray(obs)

@@ -28,11 +28,11 @@ import torch
 from gymnasium import spaces
 
 from bcnd.config import BCNDConfig
-from bcnd.distributions import categorical_loss_grad, gaussian_loss_grad
 from bcnd.networks import StackedMLP
 from bcnd.optim import StackedAdam
 from bcnd.policy import EnsemblePolicy
 from bcnd.preprocessing import ObsStandardizer
+from bcnd.program import scripted_epoch_shared, train_step
 from bcnd.spaces import ActionSpec
 from bcnd.stats import IterationStats
 from bcnd.validation import check_dataset
@@ -390,30 +390,55 @@ class _BatchedProgram:
         lr = torch.as_tensor(self.lr_host, dtype=torch.float64, device=self.device)
         # One shared lr and step count: host floats, no per-member tensors in the inner loop.
         shared = len(set(self.member_steps.tolist())) == 1 and len(set(self.lr_host)) == 1
-        is_box = self.spec.is_box
+        tanh = cfg.activation == "tanh"
+        scripted = None
+        if shared and opt.has_fused and cfg.program == "script":
+            scripted = scripted_epoch_shared()
+            adam_lists = opt.fused_lists()
         for epoch in range(cfg.epochs):
-            obs, acts, coef, coef_sum = self._epoch_batches()
-            if not shared:
-                step_sizes, bc2s = opt.member_scales(
-                    lr, steps_before, self.n_steps, self.member_steps_t
-                )
+            batches = self._epoch_batches()
             track = epoch == cfg.epochs - 1
-            for s in range(self.n_steps):
-                x = obs[s]
-                hidden, out = net.forward_train(x)
-                if is_box:
-                    grad_out, loss = gaussian_loss_grad(
-                        out, net.extra, acts[s], coef[s], coef_sum[s], net.grad_extra, track
+            if scripted is not None:
+                scripted(
+                    *batches,
+                    net.weights, net.biases, net.grad_weights, net.grad_biases,
+                    net.extra, net.grad_extra,
+                    *adam_lists,
+                    float(self.lr_host[0]), opt.beta1, opt.beta2, opt.eps,
+                    tanh, track, loss_sum,
+                )  # fmt: skip
+            else:
+                step_scales = None
+                if not shared:
+                    step_scales = opt.member_scales(
+                        lr, steps_before, self.n_steps, self.member_steps_t
                     )
-                else:
-                    grad_out, loss = categorical_loss_grad(out, acts[s], coef[s], track)
-                net.backward(x, hidden, grad_out)
-                if shared:
-                    opt.shared_step(float(self.lr_host[0]), epoch * self.n_steps + s + 1)
-                else:
-                    active = self.active[s] if self.step_needs_mask[s] else None
-                    opt.step(step_sizes[s], bc2s[s], active)
-                if loss is not None:
-                    loss_sum += loss
+                self._python_epoch(batches, epoch, step_scales, tanh, track, loss_sum)
             steps_before += self.member_steps_t
         return loss_sum
+
+    def _python_epoch(
+        self,
+        batches: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor],
+        epoch: int,
+        step_scales: tuple[torch.Tensor, torch.Tensor] | None,
+        tanh: bool,
+        track: bool,
+        loss_sum: torch.Tensor,
+    ) -> None:
+        """One epoch's steps from Python; ``step_scales`` are per-member Adam factors, or None."""
+        net, opt = self.net, self.opt
+        obs, acts, coef, coef_sum = batches
+        for s in range(self.n_steps):
+            loss = train_step(
+                obs[s], acts[s], coef[s], coef_sum[s],
+                net.weights, net.biases, net.grad_weights, net.grad_biases,
+                net.extra, net.grad_extra, tanh, track,
+            )  # fmt: skip
+            if step_scales is None:
+                opt.shared_step(float(self.lr_host[0]), epoch * self.n_steps + s + 1)
+            else:
+                active = self.active[s] if self.step_needs_mask[s] else None
+                opt.step(step_scales[0][s], step_scales[1][s], active)
+            if loss is not None:
+                loss_sum.add_(loss)

@@ -5,8 +5,9 @@ Both train the same network (2x100 tanh, Gaussian with state-independent log-std
 process with one torch thread. Reported:
 
 * imitation ``bc.BC`` samples/s (a fixed number of batches after a warm-up),
-* BCND member-samples/s in total and per member (K = 5, one iteration), and for several fits
-  batched with ``fit_many``,
+* BCND member-samples/s in total and per member (K = 5, one iteration), the same with
+  ``program="eager"`` (every step from Python instead of one TorchScript call per epoch), and
+  for several fits batched with ``fit_many``,
 * the wall time of a paper-scale fit (K = 5, M = 5, 500 epochs: 125M member-samples); with
   ``quick=True`` it is extrapolated from a short fit, and says so,
 * peak memory (``ru_maxrss``; ``torch.cuda.max_memory_allocated`` on CUDA),
@@ -153,14 +154,20 @@ def imitation_bc_throughput(
 
 
 def bcnd_throughput(
-    obs: np.ndarray, acts: np.ndarray, epochs: int, device: torch.device, n_fits: int = 1
+    obs: np.ndarray,
+    acts: np.ndarray,
+    epochs: int,
+    device: torch.device,
+    n_fits: int = 1,
+    program: str = "script",
 ) -> dict[str, float]:
     """Member-samples/s of one (unweighted) iteration of K=5 members, ``n_fits`` batched.
 
     Wall and CPU time span the whole call (data set-up included), so use enough epochs.
+    ``program`` is ``BCNDConfig.program``: "script" (the default) or "eager" (Python loop).
     """
     space = spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
-    cfg = BCNDConfig(n_iterations=1, epochs=epochs, device=str(device))
+    cfg = BCNDConfig(n_iterations=1, epochs=epochs, device=str(device), program=program)
     trainer = BCND(cfg, space)
     start, cpu_start = time.perf_counter(), time.process_time()
     trainer.fit_many([(obs, acts)] * n_fits)
@@ -189,6 +196,8 @@ def paper_fit_time(
             "cpu_s": cpu,
             "extrapolated": False,
             "grad_steps": policy.total_grad_steps,
+            # Shows whether late iterations run slower than early ones (they should not).
+            "iteration_wall_s": [round(st.wall_s, 1) for st in policy.training_stats],
         }
     epochs = 4
     cfg = BCNDConfig(n_iterations=2, epochs=epochs, device=str(device))
@@ -226,6 +235,7 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
     imitation = imitation_bc_throughput(obs, acts, 200 if quick else 1000, dev)
     imitation_sps = imitation["samples_per_s"]
     ours = bcnd_throughput(obs, acts, 4 if quick else 20, dev)
+    eager = bcnd_throughput(obs, acts, 4 if quick else 20, dev, program="eager")
     many = bcnd_throughput(obs, acts, 1 if quick else 5, dev, n_fits=4)
     paper = paper_fit_time(obs, acts, dev, quick)
     peak_after = matmul_peak(dev)
@@ -245,6 +255,8 @@ def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
         "bcnd_member_samples_per_s": ours["member_samples_per_s"],
         "bcnd_cpu_member_samples_per_s": ours["cpu_member_samples_per_s"],
         "bcnd_per_member_samples_per_s": ours["per_member_samples_per_s"],
+        "bcnd_eager_member_samples_per_s": eager["member_samples_per_s"],
+        "bcnd_eager_cpu_member_samples_per_s": eager["cpu_member_samples_per_s"],
         "bcnd_fit_many4_member_samples_per_s": many["member_samples_per_s"],
         "bcnd_fit_many4_cpu_member_samples_per_s": many["cpu_member_samples_per_s"],
         "ratio_total_vs_imitation": ours["member_samples_per_s"] / imitation_sps,
@@ -297,6 +309,14 @@ def _print_table(r: dict[str, Any]) -> None:
         ),
         ("BCND K=5, per member", f"{r['bcnd_per_member_samples_per_s']:12,.0f} samples/s"),
         (
+            "BCND K=5, program=eager",
+            rate(
+                "bcnd_eager_member_samples_per_s",
+                "bcnd_eager_cpu_member_samples_per_s",
+                "member-samples/s",
+            ),
+        ),
+        (
             "BCND 4 fits x K=5 batched",
             rate(
                 "bcnd_fit_many4_member_samples_per_s",
@@ -308,13 +328,20 @@ def _print_table(r: dict[str, Any]) -> None:
         ("  same, over CPU time", f"{r['ratio_total_vs_imitation_cpu_time']:7.1f}x"),
         ("ratio per member / imitation", f"{r['ratio_per_member_vs_imitation']:7.1f}x"),
         ("ratio 4 fits / imitation", f"{r['ratio_fit_many4_vs_imitation']:7.1f}x"),
-        ("  per-member ratio at 100% peak",
-         f"{r['ceiling_ratio_per_member_vs_imitation']:7.1f}x (compute ceiling)"),
+        (
+            "  per-member ratio at 100% peak",
+            f"{r['ceiling_ratio_per_member_vs_imitation']:7.1f}x (compute ceiling)",
+        ),
         ("imitation FLOP/s", pct(r["imitation_flops"])),
         ("BCND FLOP/s", pct(r["bcnd_flops"])),
         ("BCND 4 fits FLOP/s", pct(r["bcnd_fit_many4_flops"])),
         ("paper-scale fit (125M m-s)", f"{paper['wall_s']:7.1f} s wall ({how})"),
         ("  same, CPU time", f"{paper['cpu_s']:7.1f} s"),
+        *(
+            [("  per iteration", ", ".join(f"{w:.1f}" for w in paper["iteration_wall_s"]) + " s")]
+            if "iteration_wall_s" in paper
+            else []
+        ),
         ("  same at 100% peak", f"{r['paper_fit_floor_s']:7.1f} s (compute floor)"),
         ("trainer-shape bmm alone", pct(r["step_matmul_flops"])),
         ("  paper-scale fit, bmm alone", f"{r['paper_fit_matmul_floor_s']:7.1f} s"),

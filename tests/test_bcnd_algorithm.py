@@ -160,6 +160,47 @@ def test_fit_many_matches_separate_fits():
     assert [p.config.seed for p in default] == [0, 1]
 
 
+@pytest.mark.parametrize("activation", ["tanh", "relu"])
+@pytest.mark.parametrize("discrete", [False, True])
+def test_scripted_epoch_equals_python_loop(activation, discrete):
+    """program="script" (one TorchScript call per epoch) and "eager" give identical fits."""
+    from bcnd import program
+
+    assert program.scripted_epoch_shared() is not None  # the scripted path is really taken
+    if discrete:
+        rng = np.random.default_rng(3)
+        obs, acts, space = rng.normal(size=(256, 2)), rng.integers(0, 3, 256), spaces.Discrete(3)
+    else:
+        (obs, acts), space = _sine_data(n=256), BOX1
+    # 256 pairs / 2 members, batch 32: every member takes 4 steps, so the shared path runs.
+    cfg = BCNDConfig(
+        n_members=2, n_iterations=2, epochs=3, batch_size=32, hidden_sizes=(8, 8),
+        activation=activation, learning_rate=1e-2,
+    )  # fmt: skip
+    scripted = BCND(cfg, space).fit(obs, acts)
+    eager = BCND(cfg.replace(program="eager"), space).fit(obs, acts)
+    assert torch.equal(scripted.params, eager.params)
+    assert [s.loss for s in scripted.training_stats] == [s.loss for s in eager.training_stats]
+    shorter = BCND(cfg.replace(epochs=2), space).fit(obs, acts)
+    assert not torch.equal(scripted.params, shorter.params)  # equality is not vacuous
+
+
+def test_program_falls_back_to_python_when_scripting_fails(monkeypatch):
+    from bcnd import program
+
+    def refuse(fn):
+        raise RuntimeError("no TorchScript here")
+
+    monkeypatch.setattr(program, "_SCRIPTED", {})
+    monkeypatch.setattr(torch.jit, "script", refuse)
+    obs, acts = _sine_data(n=128)
+    cfg = BCNDConfig(n_members=2, n_iterations=1, epochs=2, batch_size=32, hidden_sizes=(8,))
+    with pytest.warns(RuntimeWarning, match="no TorchScript here"):
+        fallback = BCND(cfg, BOX1).fit(obs, acts)
+    eager = BCND(cfg.replace(program="eager"), BOX1).fit(obs, acts)
+    assert torch.equal(fallback.params, eager.params)
+
+
 def test_trainer_weights_equal_policy_pair_weights():
     """Iteration 2's weight statistics are those of the iteration-1 ensemble's pair_weights."""
     obs, acts = _figure1_data(n=400)

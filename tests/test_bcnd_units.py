@@ -33,6 +33,7 @@ def test_config_defaults_are_the_papers():
     assert (cfg.learning_rate, cfg.batch_size, cfg.epochs) == (1e-4, 128, 500)
     assert (cfg.split, cfg.weight_norm, cfg.device) == ("disjoint", "eta", "cpu")
     assert cfg.init_log_std == 0.0 and cfg.standardize_obs is True
+    assert cfg.program == "script"
 
 
 def test_config_round_trip_and_frozen():
@@ -71,6 +72,7 @@ def test_config_presets():
         {"seed": -1},
         {"standardize_obs": 1},
         {"device": "not-a-device"},
+        {"program": "jit"},
         {"n_members": True},
     ],
 )

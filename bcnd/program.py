@@ -1,0 +1,157 @@
+"""One epoch of minibatch steps of the stacked ensemble, as a TorchScript program.
+
+At batch 128 on one CPU core a training step is about 25 ATen calls on small tensors, and the
+Python interpreter between them costs a third of the step (measured: 0.80 ms per step from
+Python against 0.54 ms for the same calls from TorchScript, K=5, Hopper shapes). So the common
+case, every member sharing the learning rate and step count with the fused Adam available, runs
+each epoch's whole loop of steps inside one scripted call.
+
+The scripted function and the Python fallback are the same source: :func:`epoch_shared` is
+ordinary Python that TorchScript can compile, built from the functions the Python path uses
+(:func:`bcnd.networks.mlp_forward_train`, :func:`bcnd.networks.mlp_backward`, the heads of
+:mod:`bcnd.distributions`). The calls and their order are identical, so both give the same
+numbers (the tests compare them bit for bit). ``BCNDConfig(program="eager")`` selects the Python
+path, which is also used automatically when TorchScript cannot compile the function.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import torch
+
+from bcnd.distributions import categorical_loss_grad, gaussian_loss_grad
+from bcnd.networks import mlp_backward, mlp_forward_train
+
+
+def train_step(
+    x: torch.Tensor,
+    acts: torch.Tensor,
+    coef: torch.Tensor,
+    coef_sum: torch.Tensor,
+    weights: list[torch.Tensor],
+    biases: list[torch.Tensor],
+    grad_weights: list[torch.Tensor],
+    grad_biases: list[torch.Tensor],
+    log_std: torch.Tensor | None,
+    grad_log_std: torch.Tensor | None,
+    tanh: bool,
+    want_loss: bool,
+) -> torch.Tensor | None:
+    """Forward, head gradient and backward of one minibatch for every member.
+
+    Writes every gradient into the ensemble's gradient buffer (``grad_weights``,
+    ``grad_biases`` and, for a Gaussian head, ``grad_log_std``). ``log_std`` is ``None`` for a
+    Discrete (softmax) head, whose ``acts`` are (E, B, 1) int64 indices.
+
+    Returns:
+        The per-member loss (E,) if ``want_loss``, else ``None``.
+    """
+    hidden, out = mlp_forward_train(weights, biases, x, tanh)
+    if log_std is not None and grad_log_std is not None:
+        grad_out, loss = gaussian_loss_grad(
+            out, log_std, acts, coef, coef_sum, grad_log_std, want_loss
+        )
+    else:
+        grad_out, loss = categorical_loss_grad(out, acts, coef, want_loss)
+    mlp_backward(weights, grad_weights, grad_biases, x, hidden, grad_out, tanh)
+    return loss
+
+
+def epoch_shared(
+    obs: torch.Tensor,
+    acts: torch.Tensor,
+    coef: torch.Tensor,
+    coef_sum: torch.Tensor,
+    weights: list[torch.Tensor],
+    biases: list[torch.Tensor],
+    grad_weights: list[torch.Tensor],
+    grad_biases: list[torch.Tensor],
+    log_std: torch.Tensor | None,
+    grad_log_std: torch.Tensor | None,
+    params: list[torch.Tensor],
+    grads: list[torch.Tensor],
+    exp_avg: list[torch.Tensor],
+    exp_avg_sq: list[torch.Tensor],
+    adam_step: list[torch.Tensor],
+    lr: float,
+    beta1: float,
+    beta2: float,
+    eps: float,
+    tanh: bool,
+    want_loss: bool,
+    loss_sum: torch.Tensor,
+) -> None:
+    """All lockstep steps of one epoch, each followed by one fused Adam update of the buffer.
+
+    ``obs``, ``acts``, ``coef`` and ``coef_sum`` are stacked per step along dim 0 (as
+    ``_BatchedProgram._epoch_batches`` returns them). The Adam arguments are one-element lists
+    (:meth:`bcnd.optim.StackedAdam.fused_lists`): the buffer, its gradient, the two moments and
+    the fused kernel's 0-d step counter (incremented here). They must arrive as lists: a list
+    built inside a TorchScript function for ``_fused_adam_`` makes TorchScript drop the call
+    as dead code (torch 2.13), since it misses that the list's elements alias the inputs.
+    When ``want_loss``, each step's per-member loss is added to ``loss_sum`` (E,).
+    """
+    for s in range(obs.shape[0]):
+        loss = train_step(
+            obs[s],
+            acts[s],
+            coef[s],
+            coef_sum[s],
+            weights,
+            biases,
+            grad_weights,
+            grad_biases,
+            log_std,
+            grad_log_std,
+            tanh,
+            want_loss,
+        )
+        adam_step[0].add_(1.0)
+        torch._fused_adam_(
+            params,
+            grads,
+            exp_avg,
+            exp_avg_sq,
+            [],
+            adam_step,
+            lr=lr,
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=0.0,
+            eps=eps,
+            amsgrad=False,
+            maximize=False,
+        )
+        if loss is not None:
+            loss_sum.add_(loss)
+
+
+_SCRIPTED: dict[str, Any] = {}
+
+
+def scripted_epoch_shared() -> Any:
+    """:func:`epoch_shared` compiled by TorchScript (once per process), or ``None`` if it fails.
+
+    A failure (a torch build without TorchScript, a future torch that drops it) is warned
+    about once and the caller falls back to the Python function. Why not ``torch.compile``:
+    inductor needs a C++ compiler at run time (our CI machines have only Python and pip) and
+    was no faster here, since the step's time is in MKL's bmm and the calls between them.
+    """
+    if "fn" not in _SCRIPTED:
+        try:
+            with warnings.catch_warnings():
+                # torch 2.10+ marks torch.jit.script deprecated; torch is pinned, and the
+                # fallback below keeps a future torch without it working.
+                warnings.simplefilter("ignore", DeprecationWarning)
+                _SCRIPTED["fn"] = torch.jit.script(epoch_shared)
+        except Exception as exc:  # noqa: BLE001 - any compile failure means "use Python"
+            warnings.warn(
+                f"TorchScript could not compile the BCND epoch ({type(exc).__name__}: {exc}); "
+                "using the Python loop (same results, slower)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            _SCRIPTED["fn"] = None
+    return _SCRIPTED["fn"]
