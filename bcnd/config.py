@@ -72,6 +72,11 @@ class BCNDConfig:
             member shares the learning rate and step count (see :mod:`bcnd.program`);
             ``"eager"`` runs every step from Python. Both issue the same ATen calls in the
             same order (the tests check they give identical parameters).
+        flush_denormals: treat float32 subnormals (below 1.2e-38) as zero while the fit runs
+            on CPU (see :mod:`bcnd.subnormals`). Reweighted iterations give some pairs weights
+            in that range, and x86 computes with them several times slower (149 s against
+            35-50 s for one paper-scale iteration). On by default; ``False`` keeps IEEE
+            subnormals (slower, and different only in values float32 cannot resolve).
     """
 
     n_members: int = 5
@@ -92,6 +97,7 @@ class BCNDConfig:
     seed: int = 0
     device: str = field(default="cpu")
     program: str = "script"
+    flush_denormals: bool = True
 
     def __post_init__(self) -> None:
         # Lists arrive from JSON and from users; store tuples so the config stays hashable.
@@ -124,6 +130,8 @@ class BCNDConfig:
         if not isinstance(self.device, str) or not self.device:
             raise ValueError(f"device must be a non-empty string, got {self.device!r}")
         _check_choice("program", self.program, PROGRAMS)
+        if not isinstance(self.flush_denormals, bool):
+            raise ValueError(f"flush_denormals must be a bool, got {self.flush_denormals!r}")
         try:
             torch.device(self.device)
         except (RuntimeError, ValueError) as exc:

@@ -93,12 +93,16 @@ def epoch_shared(
     as dead code (torch 2.13), since it misses that the list's elements alias the inputs.
     When ``want_loss``, each step's per-member loss is added to ``loss_sum`` (E,).
     """
-    for s in range(obs.shape[0]):
+    # Per-step views taken in one call each, and a tensor 1 for the step counter: indexing and
+    # wrapping a Python scalar cost a few microseconds per call, in a step of about 600.
+    steps = zip(obs.unbind(0), acts.unbind(0), coef.unbind(0), coef_sum.unbind(0))
+    one = torch.ones_like(adam_step[0])
+    for x, a, c, c_sum in steps:
         loss = train_step(
-            obs[s],
-            acts[s],
-            coef[s],
-            coef_sum[s],
+            x,
+            a,
+            c,
+            c_sum,
             weights,
             biases,
             grad_weights,
@@ -108,7 +112,7 @@ def epoch_shared(
             tanh,
             want_loss,
         )
-        adam_step[0].add_(1.0)
+        adam_step[0].add_(one)
         torch._fused_adam_(
             params,
             grads,

@@ -35,6 +35,7 @@ from bcnd.preprocessing import ObsStandardizer
 from bcnd.program import scripted_epoch_shared, train_step
 from bcnd.spaces import ActionSpec
 from bcnd.stats import IterationStats
+from bcnd.subnormals import subnormals_flushed
 from bcnd.validation import check_dataset
 from bcnd.weights import log_pair_weights, member_log_terms, weight_summary
 
@@ -140,8 +141,10 @@ class BCND:
         widths = {o.shape[1] for o, _ in checked}
         if len(widths) != 1:
             raise ValueError(f"datasets have different observation widths: {sorted(widths)}")
-        program = _BatchedProgram(cfg, spec, checked, seeds, _resolve_device(cfg.device))
-        with torch.no_grad():
+        device = _resolve_device(cfg.device)
+        program = _BatchedProgram(cfg, spec, checked, seeds, device)
+        flush = cfg.flush_denormals and device.type == "cpu"
+        with torch.no_grad(), subnormals_flushed(flush):
             return program.run(callback)
 
 

@@ -201,6 +201,20 @@ def test_program_falls_back_to_python_when_scripting_fails(monkeypatch):
     assert torch.equal(fallback.params, eager.params)
 
 
+@pytest.mark.parametrize("flush", [True, False])
+def test_fit_flushes_subnormals_only_while_it_runs(flush):
+    from bcnd.subnormals import flushing_subnormals
+
+    obs, acts = _sine_data(n=128)
+    cfg = BCNDConfig(n_members=2, n_iterations=2, epochs=1, hidden_sizes=(8,))
+    during: list[bool] = []
+    BCND(cfg.replace(flush_denormals=flush), BOX1).fit(
+        obs, acts, callback=lambda _: during.append(flushing_subnormals())
+    )
+    assert during == [flush, flush]
+    assert not flushing_subnormals()
+
+
 def test_trainer_weights_equal_policy_pair_weights():
     """Iteration 2's weight statistics are those of the iteration-1 ensemble's pair_weights."""
     obs, acts = _figure1_data(n=400)

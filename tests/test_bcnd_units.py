@@ -33,7 +33,7 @@ def test_config_defaults_are_the_papers():
     assert (cfg.learning_rate, cfg.batch_size, cfg.epochs) == (1e-4, 128, 500)
     assert (cfg.split, cfg.weight_norm, cfg.device) == ("disjoint", "eta", "cpu")
     assert cfg.init_log_std == 0.0 and cfg.standardize_obs is True
-    assert cfg.program == "script"
+    assert cfg.program == "script" and cfg.flush_denormals is True
 
 
 def test_config_round_trip_and_frozen():
@@ -73,6 +73,7 @@ def test_config_presets():
         {"standardize_obs": 1},
         {"device": "not-a-device"},
         {"program": "jit"},
+        {"flush_denormals": 1},
         {"n_members": True},
     ],
 )
@@ -379,3 +380,25 @@ def test_stochastic_act_samples_the_mixture():
     assert policy.act(obs[:1])[0, 0] == pytest.approx(0.0, abs=1e-6)  # mean of the means
     clipped = _constant_gaussian_policy(np.array([[9.0]]), np.array([[0.0]]))
     assert clipped.act(obs[:3]).max() == pytest.approx(5.0)  # clipped to the Box bound
+
+
+# -- subnormals ---------------------------------------------------------------------------------
+
+
+def test_subnormals_flushed_sets_and_restores_the_mode():
+    from bcnd.subnormals import flushing_subnormals, subnormals_flushed
+
+    tiny = torch.tensor([2.0**-130])  # subnormal in float32
+    assert not flushing_subnormals() and float(tiny * 1.0) > 0.0
+    with subnormals_flushed(True):
+        assert flushing_subnormals() and float(tiny * 1.0) == 0.0
+    assert not flushing_subnormals()
+    with subnormals_flushed(False):
+        assert not flushing_subnormals()
+    torch.set_flush_denormal(True)
+    try:
+        with subnormals_flushed(True):
+            pass
+        assert flushing_subnormals()  # a mode the caller set is left as it was
+    finally:
+        torch.set_flush_denormal(False)
