@@ -4,10 +4,11 @@ Both train the same network (2x100 tanh, Gaussian with state-independent log-std
 128) on the same synthetic Hopper-shaped data (obs dim 11, act dim 3, N = 50,000), in one
 process with one torch thread. Reported:
 
-* imitation ``bc.BC`` samples/s (a fixed number of batches after a warm-up),
-* BCND member-samples/s in total and per member (K = 5, one iteration), the same with
-  ``program="eager"`` (every step from Python instead of one TorchScript call per epoch), and
-  for several fits batched with ``fit_many``,
+* imitation ``bc.BC`` samples/s, BCND member-samples/s in total and per member (K = 5, one
+  iteration), the same with ``program="eager"`` (every step from Python instead of one
+  TorchScript call per epoch), and 4 fits batched with ``fit_many``: measured in alternation,
+  round after round, and each ratio taken within a round (see :func:`paired_rounds`), since
+  this machine's speed drifts by up to 1.7x within minutes,
 * the wall time of a paper-scale fit (K = 5, M = 5, 500 epochs: 125M member-samples); with
   ``quick=True`` it is extrapolated from a short fit, and says so,
 * peak memory (``ru_maxrss``; ``torch.cuda.max_memory_allocated`` on CUDA),
@@ -15,7 +16,12 @@ process with one torch thread. Reported:
   (``time.process_time``): on a machine whose cores are shared with other jobs, wall-clock
   rates fall with the share of a core this process gets, CPU-time rates much less so,
 * achieved training FLOP/s against this machine's single-thread fp32 matmul peak, measured in
-  the same run (1024x1024 matmuls).
+  the same run (1024x1024 matmuls), and the FLOP/s of a training step's matrix products alone
+  at the trainer's shapes, at the start and at the end of the run.
+
+Reading of the issue's "20x imitation's per-member throughput": imitation trains one network,
+so its per-member throughput is its samples/s; ours is member-samples/s (one sample through one
+member). That is the "ratio total" row. The "per member" row divides ours by K as well.
 
 Usage: ``python -m bench.perf_bcnd [--quick] [--device cpu|cuda]``. Ratios matter more than
 absolute numbers on a shared machine.
@@ -40,8 +46,6 @@ OBS_DIM, ACT_DIM, N_PAIRS = 11, 3, 50_000
 HIDDEN = (100, 100)
 BATCH = 128
 PAPER_EPOCHS, PAPER_ITERS, K = 500, 5, 5
-# disjoint splits: every epoch of every iteration is N member-samples per fit
-PAPER_MEMBER_SAMPLES = N_PAIRS * PAPER_EPOCHS * PAPER_ITERS
 
 
 def synthetic_hopper(n: int = N_PAIRS, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -104,17 +108,18 @@ def step_matmul_flops(
     return flops_per_sample(sizes) * K * BATCH / _best_seconds(step, device, reps)
 
 
-def imitation_bc_throughput(
-    obs: np.ndarray, acts: np.ndarray, n_batches: int, device: torch.device
-) -> dict[str, float]:
-    """imitation 1.0.1 ``bc.BC`` samples/s (wall and CPU time), SB3 2x100 tanh ActorCriticPolicy."""
+def imitation_bc_trainer(obs: np.ndarray, acts: np.ndarray, device: torch.device) -> Any:
+    """imitation 1.0.1 ``bc.BC`` on an SB3 2x100 tanh ActorCriticPolicy, warmed up.
+
+    Returns ``train(n_batches)``, which trains that many minibatches.
+    """
     from imitation.algorithms import bc
     from imitation.data import types
     from imitation.util import logger as imit_logger
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    obs_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), dtype=np.float32)
-    act_space = spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
+    obs_space = spaces.Box(-np.inf, np.inf, (obs.shape[1],), dtype=np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (acts.shape[1],), dtype=np.float32)
     policy = ActorCriticPolicy(
         observation_space=obs_space,
         action_space=act_space,
@@ -130,54 +135,101 @@ def imitation_bc_throughput(
         next_obs=obs.astype(np.float32),
         dones=np.zeros(len(obs), dtype=bool),
     )
-    with tempfile.TemporaryDirectory() as folder:
-        quiet = imit_logger.configure(folder=folder, format_strs=[])
-        trainer = bc.BC(
-            observation_space=obs_space,
-            action_space=act_space,
-            rng=np.random.default_rng(0),
-            policy=policy,
-            demonstrations=transitions,
-            batch_size=BATCH,
-            optimizer_kwargs={"lr": 1e-4},
-            device=device,
-            custom_logger=quiet,
-        )
-        trainer.train(n_batches=20, log_interval=10**9, progress_bar=False)
-        _sync(device)
-        start, cpu_start = time.perf_counter(), time.process_time()
+    folder = tempfile.TemporaryDirectory(prefix="perf-bcnd-")  # removed with ``train``
+    trainer = bc.BC(
+        observation_space=obs_space,
+        action_space=act_space,
+        rng=np.random.default_rng(0),
+        policy=policy,
+        demonstrations=transitions,
+        batch_size=BATCH,
+        optimizer_kwargs={"lr": 1e-4},
+        device=device,
+        custom_logger=imit_logger.configure(folder=folder.name, format_strs=[]),
+    )
+
+    def train(n_batches: int, _folder: Any = folder) -> None:
         trainer.train(n_batches=n_batches, log_interval=10**9, progress_bar=False)
-        _sync(device)
-        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    samples = n_batches * BATCH
-    return {"samples_per_s": samples / wall, "cpu_samples_per_s": samples / cpu}
+
+    train(20)
+    return train
 
 
-def bcnd_throughput(
+def _bcnd_fit(
     obs: np.ndarray,
     acts: np.ndarray,
     epochs: int,
     device: torch.device,
     n_fits: int = 1,
     program: str = "script",
-) -> dict[str, float]:
-    """Member-samples/s of one (unweighted) iteration of K=5 members, ``n_fits`` batched.
-
-    Wall and CPU time span the whole call (data set-up included), so use enough epochs.
-    ``program`` is ``BCNDConfig.program``: "script" (the default) or "eager" (Python loop).
-    """
-    space = spaces.Box(-1.0, 1.0, (ACT_DIM,), dtype=np.float32)
+) -> None:
+    """One unweighted iteration of K=5 members, ``n_fits`` batched (set-up included)."""
+    space = spaces.Box(-1.0, 1.0, (acts.shape[1],), dtype=np.float32)
     cfg = BCNDConfig(n_iterations=1, epochs=epochs, device=str(device), program=program)
-    trainer = BCND(cfg, space)
-    start, cpu_start = time.perf_counter(), time.process_time()
-    trainer.fit_many([(obs, acts)] * n_fits)
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    member_samples = n_fits * len(obs) * epochs  # disjoint splits: an epoch is N per fit
+    BCND(cfg, space).fit_many([(obs, acts)] * n_fits)
+
+
+def paired_rounds(
+    obs: np.ndarray,
+    acts: np.ndarray,
+    device: torch.device,
+    rounds: int,
+    imitation_batches: int,
+    bcnd_epochs: int,
+) -> dict[str, Any]:
+    """Throughputs of imitation ``bc.BC`` and of BCND, measured in alternation.
+
+    On a machine whose speed drifts (shared cores, a VM), rates measured one after another
+    differ by whatever the machine did in between; measured here in ``rounds`` rounds, each
+    running imitation, BCND (``program="script"``), BCND (``"eager"``) and 4 batched fits back to
+    back, each ratio is taken within a round and the median over rounds is reported (with
+    the smallest and largest), as are the median rates. A first round is a discarded warm-up.
+
+    Rates: imitation in samples/s; BCND in member-samples/s (disjoint splits: an epoch is N
+    member-samples per fit), both over wall time and over this process's CPU time.
+    """
+    imitation = imitation_bc_trainer(obs, acts, device)
+    n = len(obs)
+    contenders = {
+        "imitation": (lambda: imitation(imitation_batches), imitation_batches * BATCH),
+        "script": (lambda: _bcnd_fit(obs, acts, bcnd_epochs, device), n * bcnd_epochs),
+        "eager": (
+            lambda: _bcnd_fit(obs, acts, bcnd_epochs, device, program="eager"),
+            n * bcnd_epochs,
+        ),
+        "fit_many4": (
+            lambda: _bcnd_fit(obs, acts, max(1, bcnd_epochs // 4), device, n_fits=4),
+            4 * n * max(1, bcnd_epochs // 4),
+        ),
+    }
+    wall: dict[str, list[float]] = {k: [] for k in contenders}
+    cpu: dict[str, list[float]] = {k: [] for k in contenders}
+    for r in range(rounds + 1):
+        for name, (fn, samples) in contenders.items():
+            _sync(device)
+            start, cpu_start = time.perf_counter(), time.process_time()
+            fn()
+            _sync(device)
+            if r > 0:
+                wall[name].append(samples / (time.perf_counter() - start))
+                cpu[name].append(samples / (time.process_time() - cpu_start))
+
+    def ratio(a: str, b: str, rates: dict[str, list[float]]) -> dict[str, float]:
+        per_round = np.asarray(rates[a]) / np.asarray(rates[b])
+        return {
+            "median": float(np.median(per_round)),
+            "min": float(per_round.min()),
+            "max": float(per_round.max()),
+        }
+
     return {
-        "member_samples_per_s": member_samples / wall,
-        "per_member_samples_per_s": member_samples / wall / (n_fits * K),
-        "cpu_member_samples_per_s": member_samples / cpu,
-        "wall_s": wall,
+        "rounds": rounds,
+        "rate": {k: float(np.median(v)) for k, v in wall.items()},
+        "cpu_rate": {k: float(np.median(v)) for k, v in cpu.items()},
+        "ratio_vs_imitation": ratio("script", "imitation", wall),
+        "ratio_vs_imitation_cpu": ratio("script", "imitation", cpu),
+        "ratio_fit_many4_vs_imitation": ratio("fit_many4", "imitation", wall),
+        "ratio_script_vs_eager": ratio("script", "eager", wall),
     }
 
 
@@ -222,56 +274,69 @@ def paper_fit_time(
     }
 
 
-def run(quick: bool = False, device: str = "cpu") -> dict[str, Any]:
-    """Measure everything in one process and print a table; returns the numbers."""
+def run(quick: bool = False, device: str = "cpu", n_pairs: int = N_PAIRS) -> dict[str, Any]:
+    """Measure everything in one process and print a table; returns the numbers.
+
+    ``n_pairs`` other than 50,000 is for tests: the paper-scale rows then describe that size.
+    """
     torch.set_num_threads(1)
     logging.getLogger("imitation").setLevel(logging.WARNING)
     dev = torch.device(device)
-    obs, acts = synthetic_hopper()
+    obs, acts = synthetic_hopper(n_pairs)
     fps = flops_per_sample()
+    member_samples = n_pairs * PAPER_EPOCHS * PAPER_ITERS
 
     peak = matmul_peak(dev)
     shape_flops = step_matmul_flops(dev)
-    imitation = imitation_bc_throughput(obs, acts, 200 if quick else 1000, dev)
-    imitation_sps = imitation["samples_per_s"]
-    ours = bcnd_throughput(obs, acts, 4 if quick else 20, dev)
-    eager = bcnd_throughput(obs, acts, 4 if quick else 20, dev, program="eager")
-    many = bcnd_throughput(obs, acts, 1 if quick else 5, dev, n_fits=4)
+    rounds = paired_rounds(
+        obs,
+        acts,
+        dev,
+        rounds=3 if quick else 9,
+        imitation_batches=50 if quick else 150,
+        bcnd_epochs=1 if quick else 8,
+    )
     paper = paper_fit_time(obs, acts, dev, quick)
     peak_after = matmul_peak(dev)
+    shape_flops_after = step_matmul_flops(dev)
     best_peak = max(peak, peak_after)
 
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     cuda_mb = torch.cuda.max_memory_allocated() / 2**20 if dev.type == "cuda" else None
+    rate, cpu_rate = rounds["rate"], rounds["cpu_rate"]
+    imitation_sps = rate["imitation"]
     result = {
         "quick": quick,
         "device": str(dev),
         "threads": torch.get_num_threads(),
+        "n_pairs": n_pairs,
+        "rounds": rounds["rounds"],
         "matmul_peak_flops": best_peak,
         "matmul_peak_flops_start_end": (peak, peak_after),
         "flops_per_member_sample": fps,
         "imitation_bc_samples_per_s": imitation_sps,
-        "imitation_bc_cpu_samples_per_s": imitation["cpu_samples_per_s"],
-        "bcnd_member_samples_per_s": ours["member_samples_per_s"],
-        "bcnd_cpu_member_samples_per_s": ours["cpu_member_samples_per_s"],
-        "bcnd_per_member_samples_per_s": ours["per_member_samples_per_s"],
-        "bcnd_eager_member_samples_per_s": eager["member_samples_per_s"],
-        "bcnd_eager_cpu_member_samples_per_s": eager["cpu_member_samples_per_s"],
-        "bcnd_fit_many4_member_samples_per_s": many["member_samples_per_s"],
-        "bcnd_fit_many4_cpu_member_samples_per_s": many["cpu_member_samples_per_s"],
-        "ratio_total_vs_imitation": ours["member_samples_per_s"] / imitation_sps,
-        "ratio_total_vs_imitation_cpu_time": ours["cpu_member_samples_per_s"]
-        / imitation["cpu_samples_per_s"],
-        "ratio_per_member_vs_imitation": ours["per_member_samples_per_s"] / imitation_sps,
-        "ratio_fit_many4_vs_imitation": many["member_samples_per_s"] / imitation_sps,
+        "imitation_bc_cpu_samples_per_s": cpu_rate["imitation"],
+        "bcnd_member_samples_per_s": rate["script"],
+        "bcnd_cpu_member_samples_per_s": cpu_rate["script"],
+        "bcnd_per_member_samples_per_s": rate["script"] / K,
+        "bcnd_eager_member_samples_per_s": rate["eager"],
+        "bcnd_eager_cpu_member_samples_per_s": cpu_rate["eager"],
+        "bcnd_fit_many4_member_samples_per_s": rate["fit_many4"],
+        "bcnd_fit_many4_cpu_member_samples_per_s": cpu_rate["fit_many4"],
+        "ratio_total_vs_imitation": rounds["ratio_vs_imitation"],
+        "ratio_total_vs_imitation_cpu_time": rounds["ratio_vs_imitation_cpu"],
+        "ratio_per_member_vs_imitation": rounds["ratio_vs_imitation"]["median"] / K,
+        "ratio_fit_many4_vs_imitation": rounds["ratio_fit_many4_vs_imitation"],
+        "ratio_script_vs_eager": rounds["ratio_script_vs_eager"],
         "imitation_flops": imitation_sps * fps,
-        "bcnd_flops": ours["member_samples_per_s"] * fps,
-        "bcnd_fit_many4_flops": many["member_samples_per_s"] * fps,
+        "bcnd_flops": rate["script"] * fps,
+        "bcnd_fit_many4_flops": rate["fit_many4"] * fps,
         # Compute ceilings: what 100% of the measured peak would allow, for the targets.
         "ceiling_ratio_per_member_vs_imitation": best_peak / (fps * K) / imitation_sps,
-        "paper_fit_floor_s": PAPER_MEMBER_SAMPLES * fps / best_peak,
+        "paper_fit_floor_s": member_samples * fps / best_peak,
         "step_matmul_flops": shape_flops,
-        "paper_fit_matmul_floor_s": PAPER_MEMBER_SAMPLES * fps / shape_flops,
+        "step_matmul_flops_start_end": (shape_flops, shape_flops_after),
+        "paper_fit_matmul_floor_s": member_samples * fps / max(shape_flops, shape_flops_after),
         "paper_fit": paper,
         "peak_rss_mb": rss_mb,
         "peak_cuda_mb": cuda_mb,
@@ -286,6 +351,10 @@ def _print_table(r: dict[str, Any]) -> None:
     def pct(flops: float) -> str:
         return f"{flops / 1e9:7.1f} GFLOP/s ({100 * flops / peak:4.1f}% of peak)"
 
+    def ratio(key: str) -> str:
+        q = r[key]
+        return f"{q['median']:7.2f}x (rounds: {q['min']:.2f}-{q['max']:.2f})"
+
     paper = r["paper_fit"]
     how = (
         f"extrapolated from a {paper['from_epochs']}-epoch, 2-iteration fit"
@@ -296,9 +365,11 @@ def _print_table(r: dict[str, Any]) -> None:
     def rate(wall_key: str, cpu_key: str, unit: str) -> str:
         return f"{r[wall_key]:12,.0f} {unit}  (CPU time: {r[cpu_key]:12,.0f})"
 
+    shape_start, shape_end = r["step_matmul_flops_start_end"]
     rows = [
         ("device / threads", f"{r['device']} / {r['threads']}"),
         ("fp32 matmul peak (1024^3)", f"{peak / 1e9:7.1f} GFLOP/s"),
+        ("rates: median of rounds", f"{r['rounds']} rounds, each contender once per round"),
         (
             "imitation bc.BC",
             rate("imitation_bc_samples_per_s", "imitation_bc_cpu_samples_per_s", "samples/s"),
@@ -324,10 +395,11 @@ def _print_table(r: dict[str, Any]) -> None:
                 "member-samples/s",
             ),
         ),
-        ("ratio total / imitation", f"{r['ratio_total_vs_imitation']:7.1f}x"),
-        ("  same, over CPU time", f"{r['ratio_total_vs_imitation_cpu_time']:7.1f}x"),
-        ("ratio per member / imitation", f"{r['ratio_per_member_vs_imitation']:7.1f}x"),
-        ("ratio 4 fits / imitation", f"{r['ratio_fit_many4_vs_imitation']:7.1f}x"),
+        ("ratio total / imitation", ratio("ratio_total_vs_imitation")),
+        ("  same, over CPU time", ratio("ratio_total_vs_imitation_cpu_time")),
+        ("ratio per member / imitation", f"{r['ratio_per_member_vs_imitation']:7.2f}x"),
+        ("ratio 4 fits / imitation", ratio("ratio_fit_many4_vs_imitation")),
+        ("ratio script / eager", ratio("ratio_script_vs_eager")),
         (
             "  per-member ratio at 100% peak",
             f"{r['ceiling_ratio_per_member_vs_imitation']:7.1f}x (compute ceiling)",
@@ -335,7 +407,7 @@ def _print_table(r: dict[str, Any]) -> None:
         ("imitation FLOP/s", pct(r["imitation_flops"])),
         ("BCND FLOP/s", pct(r["bcnd_flops"])),
         ("BCND 4 fits FLOP/s", pct(r["bcnd_fit_many4_flops"])),
-        ("paper-scale fit (125M m-s)", f"{paper['wall_s']:7.1f} s wall ({how})"),
+        (f"paper-scale fit (N={r['n_pairs']:,})", f"{paper['wall_s']:7.1f} s wall ({how})"),
         ("  same, CPU time", f"{paper['cpu_s']:7.1f} s"),
         *(
             [("  per iteration", ", ".join(f"{w:.1f}" for w in paper["iteration_wall_s"]) + " s")]
@@ -343,8 +415,11 @@ def _print_table(r: dict[str, Any]) -> None:
             else []
         ),
         ("  same at 100% peak", f"{r['paper_fit_floor_s']:7.1f} s (compute floor)"),
-        ("trainer-shape bmm alone", pct(r["step_matmul_flops"])),
-        ("  paper-scale fit, bmm alone", f"{r['paper_fit_matmul_floor_s']:7.1f} s"),
+        (
+            "trainer-shape bmm alone",
+            f"{shape_start / 1e9:.1f} GFLOP/s at start, {shape_end / 1e9:.1f} at end",
+        ),
+        ("  paper-scale fit, bmm alone", f"{r['paper_fit_matmul_floor_s']:7.1f} s (faster one)"),
         ("peak RSS", f"{r['peak_rss_mb']:7.0f} MB"),
     ]
     if r["peak_cuda_mb"] is not None:
