@@ -1,15 +1,17 @@
 """One epoch of minibatch steps of the stacked ensemble, as a TorchScript program.
 
 At batch 128 on one CPU core a training step is about 25 ATen calls on small tensors, and the
-Python interpreter between them costs a third of the step (measured: 0.80 ms per step from
-Python against 0.54 ms for the same calls from TorchScript, K=5, Hopper shapes). So the common
-case, every member sharing the learning rate and step count with the fused Adam available, runs
-each epoch's whole loop of steps inside one scripted call.
+Python interpreter between them is a measurable share of the step: run from Python, an epoch
+of steps took 1.10x as long as the same calls run from TorchScript (median of 30 paired
+measurements, interquartile range 1.09-1.13; K=5, Hopper shapes). So the common case, every
+member sharing the learning rate and step count with the fused Adam available, runs each
+epoch's whole loop of steps inside one scripted call. The rest of the step's time is in the
+kernels themselves: MKL's bmm (about 60%), tanh and its backward, and the fused Adam.
 
 The scripted function and the Python fallback are the same source: :func:`epoch_shared` is
 ordinary Python that TorchScript can compile, built from the functions the Python path uses
 (:func:`bcnd.networks.mlp_forward_train`, :func:`bcnd.networks.mlp_backward`, the heads of
-:mod:`bcnd.distributions`). The calls and their order are identical, so both give the same
+:mod:`bcnd.distributions`). The arithmetic and its order are identical, so both give the same
 numbers (the tests compare them bit for bit). ``BCNDConfig(program="eager")`` selects the Python
 path, which is also used automatically when TorchScript cannot compile the function.
 """

@@ -13,7 +13,10 @@ be short. Splits of different sizes are padded to the longest one; padding carri
 and a member whose split has run out of minibatches sits out the remaining lockstep step(s) of
 the epoch (its parameters and Adam moments stay unchanged), so each member makes exactly one
 pass per epoch.
-The inner loop makes no host synchronisation; statistics are read once per iteration.
+The inner loop makes no host synchronisation; statistics are read once per iteration. An
+epoch's steps run as one TorchScript call (:mod:`bcnd.program`) when all members share the
+learning rate and step count, and the fit runs with float32 subnormals flushed to zero on CPU
+(:mod:`bcnd.subnormals`); both are speed measures that leave the algorithm as it is.
 """
 
 from __future__ import annotations
