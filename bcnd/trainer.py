@@ -16,7 +16,8 @@ pass per epoch.
 The inner loop makes no host synchronisation; statistics are read once per iteration. An
 epoch's steps run as one TorchScript call (:mod:`bcnd.program`) when all members share the
 learning rate and step count, and the fit runs with float32 subnormals flushed to zero on CPU
-(:mod:`bcnd.subnormals`); both are speed measures that leave the algorithm as it is.
+(:mod:`bcnd.subnormals`). Both are speed measures: the first changes no number, the second only
+values below float32's normal range.
 """
 
 from __future__ import annotations
