@@ -68,15 +68,17 @@ class BCNDConfig:
         seed: base seed. Split, initialisation and minibatch order all derive from it.
         device: torch device string, e.g. ``"cpu"`` or ``"cuda"``/``"cuda:0"``.
         program: how the minibatch steps run, which changes speed and never results:
-            ``"script"`` (default) runs each epoch's steps as one TorchScript call when every
-            member shares the learning rate and step count (see :mod:`bcnd.program`);
-            ``"eager"`` runs every step from Python. Both issue the same ATen calls in the
-            same order (the tests check they give identical parameters).
-        flush_denormals: treat float32 subnormals (below 1.2e-38) as zero while the fit runs
-            on CPU (see :mod:`bcnd.subnormals`). Reweighted iterations give some pairs weights
-            in that range, and x86 computes with them several times slower (149 s against
-            35-50 s for one paper-scale iteration). On by default; ``False`` keeps IEEE
-            subnormals (slower, and different only in values float32 cannot resolve).
+            ``"script"`` (default) runs each epoch's steps as one TorchScript call on CPU when
+            every member shares the learning rate and step count and the fused Adam is
+            available (see :mod:`bcnd.program`); ``"eager"`` runs the same function as plain
+            Python. The tests check that both give identical parameters.
+        flush_denormals: treat float32 subnormals (below 1.2e-38) as zero while a CPU fit runs,
+            callbacks included (see :mod:`bcnd.subnormals`). Reweighted iterations give some
+            pairs weights in that range, and x86 computes with them several times slower (149 s
+            against 35-50 s for one paper-scale iteration). Only values below float32's normal
+            range, and what is computed from them, change; ``False`` keeps IEEE subnormals.
+            The mode is set on the calling thread: with several torch threads, the workers keep
+            theirs and the speed-up is partial.
     """
 
     n_members: int = 5

@@ -12,13 +12,18 @@ The scripted function and the Python fallback are the same source: :func:`epoch_
 ordinary Python that TorchScript can compile, built from the functions the Python path uses
 (:func:`bcnd.networks.mlp_forward_train`, :func:`bcnd.networks.mlp_backward`, the heads of
 :mod:`bcnd.distributions`). The arithmetic and its order are identical, so both give the same
-numbers (the tests compare them bit for bit). ``BCNDConfig(program="eager")`` selects the Python
-path, which is also used automatically when TorchScript cannot compile the function.
+numbers (the tests compare them bit for bit). ``BCNDConfig(program="eager")`` runs
+:func:`epoch_shared` as plain Python, as does a failed compilation and any non-CPU device: with
+this CPU build of torch TorchScript fuses no ops, so it runs exactly the ATen calls eager runs,
+while on CUDA its GPU fuser could merge elementwise chains with different rounding (CUDA is
+untested here). Steps whose members differ in step count or learning rate run from the
+trainer's Python loop, which shares :func:`train_step`.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -137,7 +142,7 @@ def epoch_shared(
 _SCRIPTED: dict[str, Any] = {}
 
 
-def scripted_epoch_shared() -> Any:
+def scripted_epoch_shared() -> Callable[..., None] | None:
     """:func:`epoch_shared` compiled by TorchScript (once per process), or ``None`` if it fails.
 
     A failure (a torch build without TorchScript, a future torch that drops it) is warned

@@ -14,10 +14,11 @@ and a member whose split has run out of minibatches sits out the remaining locks
 the epoch (its parameters and Adam moments stay unchanged), so each member makes exactly one
 pass per epoch.
 The inner loop makes no host synchronisation; statistics are read once per iteration. An
-epoch's steps run as one TorchScript call (:mod:`bcnd.program`) when all members share the
-learning rate and step count, and the fit runs with float32 subnormals flushed to zero on CPU
-(:mod:`bcnd.subnormals`). Both are speed measures: the first changes no number, the second only
-values below float32's normal range.
+epoch's steps run as one TorchScript call on CPU (:mod:`bcnd.program`) when all members share
+the learning rate and step count and the fused Adam is available, and a CPU fit runs with
+float32 subnormals flushed to zero (:mod:`bcnd.subnormals`). Both are speed measures: the first
+changes no number, the second only values below float32's normal range and what is computed
+from them.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from bcnd.networks import StackedMLP
 from bcnd.optim import StackedAdam
 from bcnd.policy import EnsemblePolicy
 from bcnd.preprocessing import ObsStandardizer
-from bcnd.program import scripted_epoch_shared, train_step
+from bcnd.program import epoch_shared, scripted_epoch_shared, train_step
 from bcnd.spaces import ActionSpec
 from bcnd.stats import IterationStats
 from bcnd.subnormals import subnormals_flushed
@@ -398,15 +399,21 @@ class _BatchedProgram:
         # One shared lr and step count: host floats, no per-member tensors in the inner loop.
         shared = len(set(self.member_steps.tolist())) == 1 and len(set(self.lr_host)) == 1
         tanh = cfg.activation == "tanh"
-        scripted = None
-        if shared and opt.has_fused and cfg.program == "script":
-            scripted = scripted_epoch_shared()
+        # The whole epoch as one function when every member steps alike with the fused Adam:
+        # compiled by TorchScript on CPU, where this torch build runs it without fusing ops
+        # (so results stay identical); run as plain Python otherwise (CUDA is untested here).
+        epoch_fn: Callable[..., None] | None = None
+        adam_lists: tuple[list[torch.Tensor], ...] = ()
+        if shared and opt.has_fused:
+            epoch_fn = epoch_shared
+            if cfg.program == "script" and self.device.type == "cpu":
+                epoch_fn = scripted_epoch_shared() or epoch_shared
             adam_lists = opt.fused_lists()
         for epoch in range(cfg.epochs):
             batches = self._epoch_batches()
             track = epoch == cfg.epochs - 1
-            if scripted is not None:
-                scripted(
+            if epoch_fn is not None:
+                epoch_fn(
                     *batches,
                     net.weights, net.biases, net.grad_weights, net.grad_biases,
                     net.extra, net.grad_extra,
@@ -433,7 +440,11 @@ class _BatchedProgram:
         track: bool,
         loss_sum: torch.Tensor,
     ) -> None:
-        """One epoch's steps from Python; ``step_scales`` are per-member Adam factors, or None."""
+        """One epoch's steps from Python without :func:`epoch_shared`.
+
+        For members with different step counts or learning rates (``step_scales`` holds their
+        per-member Adam factors) and for devices without the fused Adam (``step_scales`` None).
+        """
         net, opt = self.net, self.opt
         obs, acts, coef, coef_sum = batches
         for s in range(self.n_steps):

@@ -108,10 +108,13 @@ def step_matmul_flops(
     return flops_per_sample(sizes) * K * BATCH / _best_seconds(step, device, reps)
 
 
-def imitation_bc_trainer(obs: np.ndarray, acts: np.ndarray, device: torch.device) -> Any:
+def imitation_bc_trainer(
+    obs: np.ndarray, acts: np.ndarray, device: torch.device, log_folder: str
+) -> Any:
     """imitation 1.0.1 ``bc.BC`` on an SB3 2x100 tanh ActorCriticPolicy, warmed up.
 
-    Returns ``train(n_batches)``, which trains that many minibatches.
+    Returns ``train(n_batches)``, which trains that many minibatches. ``log_folder`` is for
+    imitation's logger, which writes nothing here.
     """
     from imitation.algorithms import bc
     from imitation.data import types
@@ -135,7 +138,6 @@ def imitation_bc_trainer(obs: np.ndarray, acts: np.ndarray, device: torch.device
         next_obs=obs.astype(np.float32),
         dones=np.zeros(len(obs), dtype=bool),
     )
-    folder = tempfile.TemporaryDirectory(prefix="perf-bcnd-")  # removed with ``train``
     trainer = bc.BC(
         observation_space=obs_space,
         action_space=act_space,
@@ -145,10 +147,10 @@ def imitation_bc_trainer(obs: np.ndarray, acts: np.ndarray, device: torch.device
         batch_size=BATCH,
         optimizer_kwargs={"lr": 1e-4},
         device=device,
-        custom_logger=imit_logger.configure(folder=folder.name, format_strs=[]),
+        custom_logger=imit_logger.configure(folder=log_folder, format_strs=[]),
     )
 
-    def train(n_batches: int, _folder: Any = folder) -> None:
+    def train(n_batches: int) -> None:
         trainer.train(n_batches=n_batches, log_interval=10**9, progress_bar=False)
 
     train(20)
@@ -188,31 +190,32 @@ def paired_rounds(
     Rates: imitation in samples/s; BCND in member-samples/s (disjoint splits: an epoch is N
     member-samples per fit), both over wall time and over this process's CPU time.
     """
-    imitation = imitation_bc_trainer(obs, acts, device)
-    n = len(obs)
-    contenders = {
-        "imitation": (lambda: imitation(imitation_batches), imitation_batches * BATCH),
-        "script": (lambda: _bcnd_fit(obs, acts, bcnd_epochs, device), n * bcnd_epochs),
-        "eager": (
-            lambda: _bcnd_fit(obs, acts, bcnd_epochs, device, program="eager"),
-            n * bcnd_epochs,
-        ),
-        "fit_many4": (
-            lambda: _bcnd_fit(obs, acts, max(1, bcnd_epochs // 4), device, n_fits=4),
-            4 * n * max(1, bcnd_epochs // 4),
-        ),
-    }
-    wall: dict[str, list[float]] = {k: [] for k in contenders}
-    cpu: dict[str, list[float]] = {k: [] for k in contenders}
-    for r in range(rounds + 1):
-        for name, (fn, samples) in contenders.items():
-            _sync(device)
-            start, cpu_start = time.perf_counter(), time.process_time()
-            fn()
-            _sync(device)
-            if r > 0:
-                wall[name].append(samples / (time.perf_counter() - start))
-                cpu[name].append(samples / (time.process_time() - cpu_start))
+    with tempfile.TemporaryDirectory(prefix="perf-bcnd-") as folder:
+        imitation = imitation_bc_trainer(obs, acts, device, folder)
+        n = len(obs)
+        contenders = {
+            "imitation": (lambda: imitation(imitation_batches), imitation_batches * BATCH),
+            "script": (lambda: _bcnd_fit(obs, acts, bcnd_epochs, device), n * bcnd_epochs),
+            "eager": (
+                lambda: _bcnd_fit(obs, acts, bcnd_epochs, device, program="eager"),
+                n * bcnd_epochs,
+            ),
+            "fit_many4": (
+                lambda: _bcnd_fit(obs, acts, max(1, bcnd_epochs // 4), device, n_fits=4),
+                4 * n * max(1, bcnd_epochs // 4),
+            ),
+        }
+        wall: dict[str, list[float]] = {k: [] for k in contenders}
+        cpu: dict[str, list[float]] = {k: [] for k in contenders}
+        for r in range(rounds + 1):
+            for name, (fn, samples) in contenders.items():
+                _sync(device)
+                start, cpu_start = time.perf_counter(), time.process_time()
+                fn()
+                _sync(device)
+                if r > 0:
+                    wall[name].append(samples / (time.perf_counter() - start))
+                    cpu[name].append(samples / (time.process_time() - cpu_start))
 
     def ratio(a: str, b: str, rates: dict[str, list[float]]) -> dict[str, float]:
         per_round = np.asarray(rates[a]) / np.asarray(rates[b])

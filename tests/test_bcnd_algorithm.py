@@ -162,11 +162,20 @@ def test_fit_many_matches_separate_fits():
 
 @pytest.mark.parametrize("activation", ["tanh", "relu"])
 @pytest.mark.parametrize("discrete", [False, True])
-def test_scripted_epoch_equals_python_loop(activation, discrete):
+def test_scripted_epoch_equals_python_loop(activation, discrete, monkeypatch):
     """program="script" (one TorchScript call per epoch) and "eager" give identical fits."""
+    import bcnd.trainer
     from bcnd import program
 
-    assert program.scripted_epoch_shared() is not None  # the scripted path is really taken
+    compiled = program.scripted_epoch_shared()
+    assert compiled is not None
+    calls: list[int] = []
+
+    def counted(*args):
+        calls.append(1)
+        return compiled(*args)
+
+    monkeypatch.setattr(bcnd.trainer, "scripted_epoch_shared", lambda: counted)
     if discrete:
         rng = np.random.default_rng(3)
         obs, acts, space = rng.normal(size=(256, 2)), rng.integers(0, 3, 256), spaces.Discrete(3)
@@ -178,7 +187,9 @@ def test_scripted_epoch_equals_python_loop(activation, discrete):
         activation=activation, learning_rate=1e-2,
     )  # fmt: skip
     scripted = BCND(cfg, space).fit(obs, acts)
+    assert len(calls) == 2 * 3  # one scripted call per epoch of each iteration
     eager = BCND(cfg.replace(program="eager"), space).fit(obs, acts)
+    assert len(calls) == 2 * 3
     assert torch.equal(scripted.params, eager.params)
     assert [s.loss for s in scripted.training_stats] == [s.loss for s in eager.training_stats]
     shorter = BCND(cfg.replace(epochs=2), space).fit(obs, acts)
