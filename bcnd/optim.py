@@ -73,17 +73,7 @@ class StackedAdam:
         """
         if self.has_fused:
             self.fused_step.add_(1.0)
-            _fused_adam(
-                self.params,
-                self.grads,
-                self.exp_avg,
-                self.exp_avg_sq,
-                self.fused_step,
-                lr,
-                self.beta1,
-                self.beta2,
-                self.eps,
-            )
+            fused_adam(*self.fused_lists(), lr, self.beta1, self.beta2, self.eps)
             return
         step_size, sqrt_bc2 = self.scales(lr, t)
         self.step(step_size, sqrt_bc2)
@@ -156,24 +146,30 @@ class StackedAdam:
         self.params.copy_(torch.where(keep, new_params, self.params))
 
 
-def _fused_adam(
-    param: torch.Tensor,
-    grad: torch.Tensor,
-    exp_avg: torch.Tensor,
-    exp_avg_sq: torch.Tensor,
-    step: torch.Tensor,
+def fused_adam(
+    params: list[torch.Tensor],
+    grads: list[torch.Tensor],
+    exp_avg: list[torch.Tensor],
+    exp_avg_sq: list[torch.Tensor],
+    steps: list[torch.Tensor],
     lr: float,
     beta1: float,
     beta2: float,
     eps: float,
 ) -> None:
+    """One ``torch._fused_adam_`` update in place (no weight decay, no amsgrad).
+
+    TorchScript-compatible (:mod:`bcnd.program` compiles it). The lists must come from the
+    caller: TorchScript drops the op as dead code when they are built inside a scripted
+    function (torch 2.13), missing that their elements alias its inputs.
+    """
     torch._fused_adam_(
-        [param],
-        [grad],
-        [exp_avg],
-        [exp_avg_sq],
+        params,
+        grads,
+        exp_avg,
+        exp_avg_sq,
         [],
-        [step],
+        steps,
         lr=lr,
         beta1=beta1,
         beta2=beta2,
@@ -189,8 +185,8 @@ def _fused_adam_works(device: torch.device) -> bool:
     if not hasattr(torch, "_fused_adam_"):
         return False
     try:
-        t = [torch.zeros(1, device=device) for _ in range(4)]
-        _fused_adam(t[0], t[1], t[2], t[3], torch.ones((), device=device), 1e-3, 0.9, 0.999, 1e-8)
+        t = [[torch.zeros(1, device=device)] for _ in range(4)]
+        fused_adam(*t, [torch.ones((), device=device)], 1e-3, 0.9, 0.999, 1e-8)
     except (RuntimeError, NotImplementedError, TypeError):
         return False
     return True

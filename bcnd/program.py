@@ -30,6 +30,7 @@ import torch
 
 from bcnd.distributions import categorical_loss_grad, gaussian_loss_grad
 from bcnd.networks import mlp_backward, mlp_forward_train
+from bcnd.optim import fused_adam
 
 
 def train_step(
@@ -95,10 +96,9 @@ def epoch_shared(
     ``obs``, ``acts``, ``coef`` and ``coef_sum`` are stacked per step along dim 0 (as
     ``_BatchedProgram._epoch_batches`` returns them). The Adam arguments are one-element lists
     (:meth:`bcnd.optim.StackedAdam.fused_lists`): the buffer, its gradient, the two moments and
-    the fused kernel's 0-d step counter (incremented here). They must arrive as lists: a list
-    built inside a TorchScript function for ``_fused_adam_`` makes TorchScript drop the call
-    as dead code (torch 2.13), since it misses that the list's elements alias the inputs.
-    When ``want_loss``, each step's per-member loss is added to ``loss_sum`` (E,).
+    the fused kernel's 0-d step counter (incremented here); see
+    :func:`bcnd.optim.fused_adam` for why they arrive as lists. When ``want_loss``, each
+    step's per-member loss is added to ``loss_sum`` (E,).
     """
     # Per-step views taken in one call each, and a tensor 1 for the step counter: indexing and
     # wrapping a Python scalar cost a few microseconds per call, in a step of about 600.
@@ -120,21 +120,7 @@ def epoch_shared(
             want_loss,
         )
         adam_step[0].add_(one)
-        torch._fused_adam_(
-            params,
-            grads,
-            exp_avg,
-            exp_avg_sq,
-            [],
-            adam_step,
-            lr=lr,
-            beta1=beta1,
-            beta2=beta2,
-            weight_decay=0.0,
-            eps=eps,
-            amsgrad=False,
-            maximize=False,
-        )
+        fused_adam(params, grads, exp_avg, exp_avg_sq, adam_step, lr, beta1, beta2, eps)
         if loss is not None:
             loss_sum.add_(loss)
 
