@@ -14,6 +14,9 @@ from bench.datasets import NoisyDataset
 from bench.methods import Info, MethodInput
 from bench.tasks import get_task
 
+#: share of pairs whose confidence label is revealed (2IWIL / IC-GAIL; the references use ~20%)
+LABELLED_FRACTION = 0.2
+
 
 def confidence_labels(ds: NoisyDataset, labelled_fraction: float,
                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -33,7 +36,8 @@ def episode_ranking(ds: NoisyDataset) -> np.ndarray:
 
 
 def method_input(ds: NoisyDataset, needs: frozenset[str], *, seed: int,
-                 labelled_fraction: float = 0.2, env_step_budget: int = 0) -> MethodInput:
+                 labelled_fraction: float = LABELLED_FRACTION,
+                 env_step_budget: int = 0) -> MethodInput:
     """Exactly the information in ``needs``; everything else stays withheld."""
     task = get_task(ds.spec.task)
     obs_space, act_space = task.spaces()

@@ -18,14 +18,14 @@ import numpy as np
 
 from bench.access import method_input
 from bench.datasets import DatasetSpec, NoisyDataset, build, load, table1_spec
-from bench.evaluation import evaluate, policy_act
-from bench.experts import expert_hash, package_versions
+from bench.errors import InputError
+from bench.evaluation import EVAL_BASE_SEED, evaluate, policy_act
+from bench.experts import verified_expert_hash
 from bench.methods import Method, get_method
+from bench.provenance import package_versions
 from bench.records import ResultRecord
 from bench.suites import PROFILES, Cell, Profile
 from bench.tasks import get_task
-
-EVAL_BASE_SEED = 0  # every cell is evaluated on the same episodes as the reference returns
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,8 @@ def dataset_spec(cell: Cell) -> DatasetSpec:
 
 def dataset_id(cell: Cell) -> str:
     """Id of the cell's dataset (depends on the shipped expert's hash)."""
-    task = get_task(cell.task)
-    task.card()  # a missing expert: one-line error naming `bench experts train`
-    return dataset_spec(cell).dataset_id(expert_hash(task))
+    # a missing expert, or one whose files do not match its card: one-line error
+    return dataset_spec(cell).dataset_id(verified_expert_hash(get_task(cell.task)))
 
 
 def make_method(cell: Cell, profile: Profile) -> Method:
@@ -71,7 +70,7 @@ def rebuild_cell(record: ResultRecord) -> Cell:
     for cell in suite.cells(PROFILES.spec(record.profile)):
         if cell.cell_id == record.cell_id:
             return cell
-    raise ValueError(f"record {record.cell_id} is not a cell of suite {record.suite!r} "
+    raise InputError(f"record {record.cell_id} is not a cell of suite {record.suite!r} "
                      f"under profile {record.profile!r} any more")
 
 
@@ -83,6 +82,11 @@ def _demonstrator(ds: NoisyDataset) -> dict:
 
 
 def _record(cell: Cell, job: Job, method: Method | None, status: str, **fields) -> ResultRecord:
+    if status == "ok":
+        from bench.definition import cell_definition, definition_sha
+
+        definition = cell_definition(cell, PROFILES.spec(cell.profile))
+        fields.update(definition=definition, definition_sha=definition_sha(definition))
     return ResultRecord(
         cell_id=cell.cell_id, suite=cell.suite, profile=cell.profile, method=cell.method,
         label=cell.label, kind=getattr(method, "kind", "imitation"), task=cell.task,
@@ -105,6 +109,10 @@ def _jsonable(obj):
 
     return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist")
                                  else str(o)))
+
+
+def _normalized(task, returns) -> list[float]:
+    return [float(x) for x in np.atleast_1d(task.normalize(np.array(returns)))]
 
 
 def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
@@ -139,18 +147,28 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
     for cell, ds, fit in zip(cells, loaded, fits):
         task = get_task(cell.task)
         try:
+            # both acting protocols on the same seeded episodes; the score is the first
             ev = evaluate(task, policy_act(fit.policy, deterministic=True),
                           profile.eval_episodes, base_seed=EVAL_BASE_SEED)
-            normalized = [float(x) for x in np.atleast_1d(task.normalize(np.array(ev.returns)))]
+            sto = evaluate(task, policy_act(fit.policy, deterministic=False),
+                           profile.eval_episodes, base_seed=EVAL_BASE_SEED)
+            eval_wall = ev.wall_s + sto.wall_s
             records.append(_record(
                 cell, job, method, "ok", dataset=_demonstrator(ds),
-                given=sorted(method.needs), returns=list(ev.returns), normalized=normalized,
+                given=sorted(method.needs), returns=list(ev.returns),
+                normalized=_normalized(task, ev.returns),
+                stochastic={"returns": list(sto.returns),
+                            "normalized": _normalized(task, sto.returns),
+                            "lengths": list(sto.lengths), "x_distance": list(sto.x_distances)},
+                episodes={"lengths": list(ev.lengths), "x_distance": list(ev.x_distances)},
                 fit_info=_jsonable(fit.info),
-                compute={"wall_s": round(fit_wall + ev.wall_s, 3),
-                         "fit_wall_s": round(fit_wall, 3), "eval_wall_s": round(ev.wall_s, 3),
+                compute={"wall_s": round(fit_wall + eval_wall, 3),
+                         "fit_wall_s": round(fit_wall, 3), "eval_wall_s": round(eval_wall, 3),
                          "env_steps": int(fit.env_steps), "grad_steps": int(fit.grad_steps),
-                         "eval_env_steps": ev.env_steps, "batched_fits": len(cells),
-                         "eval_steps_per_s": round(ev.steps_per_second, 1)}))
+                         "eval_env_steps": ev.env_steps + sto.env_steps,
+                         "batched_fits": len(cells),
+                         "eval_steps_per_s": round((ev.env_steps + sto.env_steps) / eval_wall, 1)
+                         }))
         except Exception as exc:  # noqa: BLE001
             records.append(_failed(cell, job, method, exc, _demonstrator(ds)))
     return records

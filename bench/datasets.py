@@ -29,18 +29,18 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bench.experts import ExpertPolicy, atomic_write_text, load_expert, package_versions
+from bench.atomic import atomic_write_text
+from bench.errors import DatasetError, InputError, StorageError
+from bench.experts import ExpertPolicy, load_expert
 from bench.noise import NOISE, NoiseModel, make_noise
+from bench.provenance import package_versions
 from bench.rollout import Episode, rollout
 from bench.tasks import REPO_ROOT, get_task
 
 NAMESPACE = "noisyil"
 SIDECAR = "noisyil.json"
 TABLE1_EPS = tuple(round(0.05 * i, 2) for i in range(21))  # 0.0, 0.05, ..., 1.0 (see docs)
-
-
-class DatasetError(RuntimeError):
-    """A dataset that is missing, truncated or corrupted; the message names the fix."""
+TMP_PREFIX = ".tmp-"  # builds in progress: .tmp-<pid>-<random>/, renamed into place when done
 
 
 def store_path() -> Path:
@@ -81,17 +81,17 @@ class DatasetSpec:
         task = get_task(self.task)  # unknown task: one-line error listing the known ones
         noise_cls = NOISE.spec(self.noise)
         if task.discrete and not noise_cls.supports_discrete:
-            raise ValueError(f"noise {self.noise!r} needs continuous actions and {self.task} "
+            raise InputError(f"noise {self.noise!r} needs continuous actions and {self.task} "
                              "has discrete ones; use --noise uniform")
         levels = self.eps_levels if self.eps_levels is not None else (self.eps,)
         for e in levels:
             if not isinstance(e, (int, float)) or np.isnan(e) or not 0.0 <= e <= 1.0:
-                raise ValueError(f"eps must lie in [0, 1], got {e}; pass e.g. --eps 0.3")
+                raise InputError(f"eps must lie in [0, 1], got {e}; pass e.g. --eps 0.3")
         if not isinstance(self.n_pairs, (int, np.integer)) or self.n_pairs <= 0:
-            raise ValueError(f"the number of pairs must be a positive integer, got "
+            raise InputError(f"the number of pairs must be a positive integer, got "
                              f"{self.n_pairs}; pass e.g. --pairs 50000")
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed}")
+            raise InputError(f"seed must be a non-negative integer, got {self.seed}")
 
     @property
     def levels(self) -> tuple[float, ...]:
@@ -285,7 +285,8 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
         "pairs_per_second": round(len(arrays["actions"]) / seconds, 1),
         "versions": package_versions(),
     }
-    tmp_root = store_path() / f".tmp-{uuid.uuid4().hex[:8]}"
+    _sweep_abandoned_builds()
+    tmp_root = store_path() / f"{TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
     try:
         with _minari_root(tmp_root), warnings.catch_warnings():
             # minari nags about optional contact/permalink fields on every build
@@ -296,18 +297,50 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
                 author="noisy-il-bench", description=json.dumps(spec.to_dict()),
                 data_format="hdf5")
         atomic_write_text(tmp_root / ds_id / SIDECAR, json.dumps(meta, indent=2))
-        if final.exists():
-            shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)
         ns_meta = tmp_root / NAMESPACE / "namespace_metadata.json"
         if ns_meta.exists() and not (store_path() / NAMESPACE / ns_meta.name).exists():
             shutil.copy(ns_meta, store_path() / NAMESPACE / ns_meta.name)
-        os.rename(tmp_root / ds_id, final)
+        if final.exists() and force:
+            shutil.rmtree(final)
+        if not final.exists():
+            try:
+                os.rename(tmp_root / ds_id, final)
+            except OSError:
+                if not final.exists():  # not a concurrent build that finished first
+                    raise
+    except OSError as exc:
+        raise StorageError(f"could not write dataset {ds_id} into {store_path()} "
+                           f"({(exc.strerror or str(exc)).lower()}); free some space or pass "
+                           "another store in NOISYIL_DATASETS, then rerun (nothing was kept)"
+                           ) from None
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
     if verbose:
         print(f"built {ds_id}: {meta['n_pairs']} pairs, {meta['pairs_per_second']:.0f} pairs/s")
     return load(ds_id)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _sweep_abandoned_builds() -> int:
+    """Remove the temporary folders of builds whose process is gone (e.g. ``kill -9``)."""
+    root = store_path()
+    n = 0
+    for tmp in root.glob(f"{TMP_PREFIX}*") if root.is_dir() else []:
+        pid = tmp.name[len(TMP_PREFIX):].split("-")[0]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            shutil.rmtree(tmp, ignore_errors=True)
+            n += 1
+    return n
 
 
 def _arrays_from_buffers(episodes) -> dict[str, np.ndarray]:

@@ -1,4 +1,11 @@
-"""Exception types the command line turns into one-line errors (exit status 2)."""
+"""The project's own exception types: the only ones the command line turns into one-line errors.
+
+Every expected failure (a bad argument, an unknown name, a missing or damaged file, a busy
+results folder) raises a :class:`BenchError` subclass whose message already names the fix;
+``bench`` prints it as one ``error:`` line and exits with 2.  Anything else is a bug: it keeps
+its traceback.  This module imports nothing heavy, so ``from bench.errors import BenchError``
+is cheap.
+"""
 
 from __future__ import annotations
 
@@ -9,13 +16,41 @@ class BenchError(RuntimeError):
     """A user-facing failure whose message already names the fix."""
 
 
-def _expected() -> tuple[type[BaseException], ...]:
-    from bench.datasets import DatasetError
+class InputError(BenchError, ValueError):
+    """A value given by the user (argument, spec field, override) is out of range or malformed.
 
-    return (BenchError, DatasetError, UnknownNameError, DuplicateNameError, ValueError,
-            FileNotFoundError, PermissionError)
+    Also a ``ValueError``, so library callers that validate with ``except ValueError`` keep
+    working.
+    """
 
 
+class DatasetError(BenchError):
+    """A dataset that is missing, damaged or does not match its checksum."""
 
 
-EXPECTED_ERRORS: tuple[type[BaseException], ...] = _expected()
+class ExpertError(BenchError):
+    """An expert that is missing, or whose files do not match its card."""
+
+
+class RecordError(BenchError, ValueError):
+    """A result record that cannot be read or was changed after it was written."""
+
+
+class StaleRecordsError(BenchError):
+    """Records in a results folder that were produced under another definition of their cell."""
+
+
+class StorageError(BenchError):
+    """A write that failed (disk full, permissions); nothing half-written is left behind."""
+
+
+class LockError(BenchError):
+    """A results folder held by another live ``bench run``."""
+
+
+def expected_errors() -> tuple[type[BaseException], ...]:
+    """The exception types ``bench`` reports as one line (registry errors included)."""
+    return (BenchError, UnknownNameError, DuplicateNameError)
+
+
+EXPECTED_ERRORS: tuple[type[BaseException], ...] = expected_errors()

@@ -14,10 +14,23 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from bench.errors import InputError
 from bench.rollout import rollout
 from bench.tasks import Task
 
 EVAL_STREAM = 1
+EVAL_BASE_SEED = 0  # every cell is evaluated on the same episodes as the reference returns
+EVAL_ENVS = 16
+#: the evaluation protocol of every record; any change to how cells are evaluated bumps
+#: ``version`` so that records made under the old protocol become stale
+PROTOCOL = {
+    "version": 2,
+    "base_seed": EVAL_BASE_SEED,
+    "stream": EVAL_STREAM,
+    "n_envs": EVAL_ENVS,
+    "score": "deterministic acting (mean action / argmax)",
+    "also": "stochastic acting on the same episodes; x distance per episode",
+}
 # (observations, per-episode generators) -> actions
 ActFn = Callable[[np.ndarray, list[np.random.Generator]], np.ndarray]
 
@@ -29,6 +42,7 @@ class EvalResult:
     returns: tuple[float, ...]
     lengths: tuple[int, ...]
     wall_s: float
+    x_distances: tuple[float | None, ...] = ()
 
     @property
     def mean(self) -> float:
@@ -47,15 +61,16 @@ class EvalResult:
         return self.env_steps / self.wall_s if self.wall_s > 0 else float("nan")
 
 
-def evaluate(task: Task, act: ActFn, n_episodes: int, *, base_seed: int = 0,
-             n_envs: int = 16, stream: int = EVAL_STREAM) -> EvalResult:
+def evaluate(task: Task, act: ActFn, n_episodes: int, *, base_seed: int = EVAL_BASE_SEED,
+             n_envs: int = EVAL_ENVS, stream: int = EVAL_STREAM) -> EvalResult:
     """Run ``n_episodes`` seeded episodes of ``act`` on ``task``.
 
     ``stream`` other than the default is for model selection during expert training, whose
     episodes must differ from the ones every reported number is measured on.
     """
     if n_episodes <= 0:
-        raise ValueError(f"the number of evaluation episodes must be positive, got {n_episodes}")
+        raise InputError(f"the number of evaluation episodes must be positive, got {n_episodes}; "
+                         "pass e.g. --episodes 10")
 
     def step(obs, rngs):
         return act(obs, rngs), np.zeros(len(rngs), bool)
@@ -64,7 +79,7 @@ def evaluate(task: Task, act: ActFn, n_episodes: int, *, base_seed: int = 0,
     episodes = rollout(task, step, base_seed=base_seed, stream=stream,
                        n_episodes=n_episodes, n_envs=min(n_envs, n_episodes), record=False)
     return EvalResult(tuple(e.ret for e in episodes), tuple(e.length for e in episodes),
-                      time.perf_counter() - start)
+                      time.perf_counter() - start, tuple(e.x_distance for e in episodes))
 
 
 def random_act(action_space: gym.Space) -> ActFn:

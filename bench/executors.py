@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 
 from bench.cellwork import Job, dataset_id, run_job
+from bench.errors import InputError
 from bench.records import ResultRecord
 
 
@@ -18,7 +19,7 @@ class LocalExecutor:
 
     def __init__(self, jobs: int = 1) -> None:
         if jobs < 1:
-            raise ValueError(f"--jobs must be at least 1, got {jobs}")
+            raise InputError(f"--jobs must be at least 1, got {jobs}")
         self.jobs = jobs
 
     def run(self, jobs: list[Job]) -> Iterator[list[ResultRecord]]:

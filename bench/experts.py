@@ -1,17 +1,27 @@
-"""PPO experts: training (``bench experts train``), storage and batched inference.
+"""PPO experts: training candidates, promoting one to the shipped expert, batched inference.
 
-An expert on disk is three small files in ``datasets/experts/<Task>/``:
-``policy.pt`` (the SB3 ``ActorCriticPolicy`` state dict), ``obs_rms.npz`` (VecNormalize
-observation statistics, absent when the task trains without normalisation) and ``card.json``
-(settings, steps, seed, package versions, returns and reference returns).
+A shipped expert is a folder ``datasets/experts/<Task>/``: ``policy.pt`` (the SB3
+``ActorCriticPolicy`` state dict), ``obs_rms.npz`` (VecNormalize observation statistics, absent
+when the task trains without normalisation) and ``card.json`` (settings, steps, seed, package
+versions, returns, the reference returns every score is normalised by, and the SHA-256 of the
+two weight files).  Loading an expert checks those hashes, so weights and card cannot disagree
+unnoticed.
+
+``bench experts train`` never touches a shipped expert: it writes a *candidate* under
+``datasets/experts/.candidates/<Task>/<run>/`` (git-ignored).  ``bench experts promote TASK RUN``
+measures the candidate's card (100 seeded episodes) and swaps the whole folder in at once;
+the previous expert is kept as the candidate ``previous-<time>``.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import os
+import shutil
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,8 +30,15 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from bench.atomic import atomic_write_text
+from bench.errors import ExpertError, InputError, StorageError
 from bench.expert_configs import PPO_CONFIGS
-from bench.tasks import Task
+from bench.provenance import package_versions
+from bench.tasks import EXPERTS_DIR, Task
+
+WEIGHT_FILES = ("policy.pt", "obs_rms.npz")
+#: what a promoted expert folder holds (whatever of these the candidate has)
+SHIPPED_FILES = (*WEIGHT_FILES, "card.json", "train_meta.json", "train_log.jsonl")
 
 OBS_CLIP = 10.0  # VecNormalize's default clip_obs
 OBS_EPS = 1e-8  # VecNormalize's default epsilon
@@ -51,27 +68,6 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of the packages whose behaviour a stored artefact depends on."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {}
-    for name in ["gymnasium", "mujoco", "stable-baselines3", "torch", "numpy", "imitation",
-                 "d3rlpy", "minari", "box2d"]:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "missing"
-    return out
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 @dataclass
@@ -149,37 +145,88 @@ def _build_policy(task: Task, policy_kwargs: dict[str, Any]):
     return ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, **_policy_kwargs(policy_kwargs))
 
 
-def load_expert(task: Task) -> ExpertPolicy:
-    """Load the shipped expert of ``task`` (one-line error naming the fix if missing)."""
-    task.card()  # a missing card is a missing expert: one-line error naming the fix
-    if not (task.expert_dir / "policy.pt").exists():
-        raise FileNotFoundError(f"expert weights missing in {task.expert_dir}; "
-                                f"train with `bench experts train {task.name}`")
-    return load_expert_weights_only(task)
+def candidates_dir(task: Task) -> Path:
+    """Folder of ``task``'s training candidates (git-ignored)."""
+    return EXPERTS_DIR / ".candidates" / task.name
 
 
-def expert_hash(task: Task) -> str:
-    """Hash of the expert's weights and normalisation statistics (identifies datasets)."""
+def candidate_dir(task: Task, run: str) -> Path:
+    """Folder of one candidate; ``run`` is a plain name (letters, digits, ``-_.``)."""
+    if not run or not all(c.isalnum() or c in "-_." for c in run) or run.startswith("."):
+        raise InputError(f"run name {run!r} must be letters, digits, '-', '_' or '.' "
+                         "(e.g. --run seed1)")
+    return candidates_dir(task) / run
+
+
+def list_candidates(task: Task) -> list[str]:
+    """Names of ``task``'s candidates that hold exported weights."""
+    root = candidates_dir(task)
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / "policy.pt").exists())
+
+
+def expert_hash(task_or_folder: Task | Path) -> str:
+    """Hash of an expert's weights and normalisation statistics (identifies its datasets)."""
+    folder = task_or_folder.expert_dir if isinstance(task_or_folder, Task) else task_or_folder
     digest = hashlib.sha256()
-    for name in ("policy.pt", "obs_rms.npz"):
-        path = task.expert_dir / name
+    for name in WEIGHT_FILES:
+        path = Path(folder) / name
         if path.exists():
             digest.update(file_sha256(path).encode())
     return digest.hexdigest()
 
 
+def verify_expert(task: Task) -> dict:
+    """The shipped expert's card, after checking its weight files against the card's hashes.
+
+    One-line :class:`ExpertError` when the expert is missing or its files were changed.
+    """
+    card = task.card()
+    fix = (f"restore the shipped files (`git checkout -- {task.expert_dir}`) or promote a "
+           f"trained candidate (`bench experts promote {task.name} RUN`)")
+    files = card.get("files") or {}
+    if "policy.pt" not in files:
+        raise ExpertError(f"the card of {task.name} lists no weight hashes; rewrite it with "
+                          f"`bench experts eval {task.name} --write-card`")
+    for name in WEIGHT_FILES:
+        path = task.expert_dir / name
+        if name in files and not path.exists():
+            raise ExpertError(f"expert {task.name} is missing {name}; {fix}")
+        if name in files and file_sha256(path) != files[name]:
+            raise ExpertError(f"expert {task.name}'s {name} does not match the hash in its "
+                              f"card; {fix}")
+        if name not in files and path.exists():
+            raise ExpertError(f"expert {task.name} has an {name} its card does not list; {fix}")
+    return card
+
+
+def verified_expert_hash(task: Task) -> str:
+    """:func:`expert_hash` of the shipped expert after :func:`verify_expert`."""
+    verify_expert(task)
+    return expert_hash(task)
+
+
+def load_expert(task: Task) -> ExpertPolicy:
+    """Load the shipped expert of ``task`` (one-line error if missing or tampered with)."""
+    verify_expert(task)
+    return load_expert_weights_only(task)
+
+
 def _export(model, venv, out_dir: Path) -> None:
     """Write the policy weights (and obs statistics) atomically into ``out_dir``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir / f".policy.pt.tmp{os.getpid()}"
-    torch.save(model.policy.state_dict(), tmp)
-    os.replace(tmp, out_dir / "policy.pt")
+    from bench.atomic import atomic_write
+
+    atomic_write(out_dir / "policy.pt", lambda tmp: torch.save(model.policy.state_dict(), tmp))
     from stable_baselines3.common.vec_env import VecNormalize
 
     if isinstance(venv, VecNormalize):
-        tmp = out_dir / f".obs_rms.tmp{os.getpid()}.npz"
-        np.savez(tmp, mean=venv.obs_rms.mean, var=venv.obs_rms.var, count=venv.obs_rms.count)
-        os.replace(tmp, out_dir / "obs_rms.npz")
+        def save_rms(tmp: Path) -> None:
+            with open(tmp, "wb") as fh:  # np.savez appends .npz to bare path names
+                np.savez(fh, mean=venv.obs_rms.mean, var=venv.obs_rms.var,
+                         count=venv.obs_rms.count)
+
+        atomic_write(out_dir / "obs_rms.npz", save_rms)
 
 
 SELECTION_STREAM = 2  # episodes used to pick the best checkpoint, never used for reporting
@@ -198,33 +245,64 @@ def _checkpoint_return(task: Task, model, venv, episodes: int) -> float:
                     stream=SELECTION_STREAM).mean
 
 
-def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
-                 out_dir: Path | None = None, resume: bool = False,
-                 checkpoint_every: int = 100_000, select_episodes: int = 10) -> Path:
-    """Train a PPO expert for ``task`` with the settings of :mod:`bench.expert_configs`.
+def check_train_args(task: Task, *, seed: int, timesteps: int | None, run: str,
+                     resume: bool) -> Path:
+    """Validate ``bench experts train``'s arguments before anything is written.
 
-    Checkpoints (full SB3 model and VecNormalize) go to ``<out>/_checkpoints`` every
-    ``checkpoint_every`` steps; ``resume`` continues from the latest one.  At each
-    checkpoint the policy's stochastic return is measured on ``select_episodes`` selection
-    episodes (a seed stream the evaluation never uses) and ``policy.pt`` is exported only
-    when it beats the best so far, so the shipped expert is the best checkpoint (PPO's
-    return is not monotone: Hopper's can fall by a third late in training).
+    Returns the candidate folder.  With ``resume`` a checkpoint must exist in the candidate,
+    or in the shipped expert's ``_checkpoints`` (which then seeds the candidate).
+    """
+    if task.name not in PPO_CONFIGS:
+        raise InputError(f"no PPO settings for {task.name} in bench/expert_configs.py; add "
+                         "an entry there first")
+    if timesteps is not None and (not isinstance(timesteps, int) or timesteps <= 0):
+        raise InputError(f"--timesteps must be a positive number of env steps, got {timesteps}; "
+                         "pass e.g. --timesteps 1000000")
+    if not isinstance(seed, int) or seed < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {seed}")
+    out = candidate_dir(task, run)
+    if resume and not ((out / "_checkpoints" / "model.zip").exists()
+                       or (task.expert_dir / "_checkpoints" / "model.zip").exists()):
+        raise InputError(f"--resume needs a checkpoint, and neither candidate {run!r} nor the "
+                         f"shipped {task.name} has one; drop --resume to start a new run")
+    if not resume and (out / "_checkpoints" / "model.zip").exists():
+        raise InputError(f"candidate {run!r} of {task.name} already has a checkpoint; continue "
+                         "it with --resume or pick another --run name")
+    return out
+
+
+def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
+                 run: str | None = None, resume: bool = False,
+                 checkpoint_every: int = 100_000, select_episodes: int = 10) -> Path:
+    """Train a PPO candidate for ``task`` with the settings of :mod:`bench.expert_configs`.
+
+    Everything goes to the candidate folder ``candidate_dir(task, run)`` (``run`` defaults to
+    ``seed<seed>``); the shipped expert is never touched (promote with :func:`promote`).
+    Checkpoints (full SB3 model and VecNormalize) go to ``<candidate>/_checkpoints`` every
+    ``checkpoint_every`` steps; ``resume`` continues from the latest one (seeding the
+    candidate from the shipped expert's checkpoints when it has none).  At each checkpoint the
+    stochastic return is measured on ``select_episodes`` selection episodes (a seed stream the
+    evaluation never uses) and the weights are exported only when they beat the best so far
+    (PPO's return is not monotone: Hopper's can fall by a third late in training).
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
+    run = run or f"seed{seed}"
+    out_dir = check_train_args(task, seed=seed, timesteps=timesteps, run=run, resume=resume)
     torch.set_num_threads(1)
     cfg = PPO_CONFIGS[task.name]
     total = int(timesteps or cfg["n_timesteps"])
-    out_dir = Path(out_dir or task.expert_dir)
     ckpt = out_dir / "_checkpoints"
+    if resume and not (ckpt / "model.zip").exists():
+        shutil.copytree(task.expert_dir / "_checkpoints", ckpt, dirs_exist_ok=True)
     ckpt.mkdir(parents=True, exist_ok=True)
-    log_path = out_dir / "_checkpoints" / "train_log.jsonl"
+    log_path = ckpt / "train_log.jsonl"
 
     venv = make_vec_env(task.env_id, n_envs=cfg["n_envs"], seed=seed)
-    if resume and (ckpt / "model.zip").exists():
+    if resume:
         if cfg["normalize"]:
             venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), venv)
         model = PPO.load(ckpt / "model.zip", env=venv, device="cpu")
@@ -273,7 +351,7 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
         model.learn(total_timesteps=remaining, callback=Checkpoint(),
                     reset_num_timesteps=not resume)
     checkpoint(int(model.num_timesteps))
-    meta = {"task": task.name, "seed": seed, "timesteps": int(model.num_timesteps),
+    meta = {"task": task.name, "seed": seed, "run": run, "timesteps": int(model.num_timesteps),
             "selected_checkpoint_steps": best["steps"],
             "selection": f"best stochastic return over {select_episodes} selection episodes "
                          f"(seed stream {SELECTION_STREAM}) among checkpoints every "
@@ -281,14 +359,20 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
             "train_wall_s": round(time.time() - start, 1),
             "settings": {k: v for k, v in cfg.items()}, "versions": package_versions()}
     atomic_write_text(out_dir / "train_meta.json", json.dumps(meta, indent=2, default=str))
+    shutil.copyfile(log_path, out_dir / "train_log.jsonl")
     return out_dir
 
 
-def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
-    """Measure expert and random reference returns (same protocol as evaluation); write card."""
+def measure_card(task: Task, folder: Path, n_episodes: int = 100, base_seed: int = 0) -> dict:
+    """The card of the expert in ``folder``: stochastic, deterministic and random returns on
+    the harness's evaluation episodes, training metadata and the weight files' hashes."""
     from bench.evaluation import evaluate, random_act
 
-    expert = load_expert_weights_only(task)
+    if n_episodes <= 0:
+        raise InputError(f"--episodes must be positive, got {n_episodes}; pass e.g. "
+                         "--episodes 100")
+    folder = Path(folder)
+    expert = load_expert_weights_only(task, folder)
     _, act_space = task.spaces()
     stoch = evaluate(task, expert.sample, n_episodes, base_seed=base_seed)
 
@@ -300,7 +384,7 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
 
     det = evaluate(task, deterministic, n_episodes, base_seed=base_seed)
     rand = evaluate(task, random_act(act_space), n_episodes, base_seed=base_seed)
-    meta_path = task.expert_dir / "train_meta.json"
+    meta_path = folder / "train_meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     card = {
         "task": task.name,
@@ -312,8 +396,7 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
         "train_wall_s": meta.get("train_wall_s"),
         "settings": meta.get("settings", PPO_CONFIGS[task.name]),
         "versions": meta.get("versions", package_versions()),
-        "files": {n: file_sha256(task.expert_dir / n) for n in ("policy.pt", "obs_rms.npz")
-                  if (task.expert_dir / n).exists()},
+        "files": {n: file_sha256(folder / n) for n in WEIGHT_FILES if (folder / n).exists()},
         "evaluation": {"episodes": n_episodes, "base_seed": base_seed,
                        "protocol": "bench.evaluation.evaluate (seeded, stream 1)"},
         "returns": {
@@ -328,22 +411,92 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
     }
     if meta.get("history"):
         card["history"] = meta["history"]
+    return card
+
+
+def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
+    """Re-measure the shipped expert's card (its references change every normalised score)."""
+    if not (task.expert_dir / "policy.pt").exists():
+        raise ExpertError(f"no expert weights in {task.expert_dir}; train a candidate with "
+                          f"`bench experts train {task.name}` and promote it")
+    card = measure_card(task, task.expert_dir, n_episodes, base_seed)
     atomic_write_text(task.expert_dir / "card.json", json.dumps(card, indent=2, default=str))
     return card
 
 
-def load_expert_weights_only(task: Task) -> ExpertPolicy:
-    """Load an expert before its card exists (settings from its training metadata)."""
-    meta_path = task.expert_dir / "train_meta.json"
+_RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one atomic step (Linux renameat2); False where that is unsupported."""
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (AttributeError, OSError):
+        return False
+    at_fdcwd = -100
+    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the filesystem cannot exchange
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
+    """Make candidate ``run`` the shipped expert of ``task``; returns its new card.
+
+    The new folder (weights, training metadata, and the card measured here over
+    ``n_episodes`` evaluation episodes) is assembled beside the shipped one and swapped in with
+    one atomic exchange, so a reader sees the old expert or the new one, never a mix.  The
+    replaced expert becomes the candidate ``previous-<UTC time>``.
+    """
+    src = candidate_dir(task, run)
+    if not (src / "policy.pt").exists():
+        have = ", ".join(list_candidates(task)) or "none"
+        raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
+                         f"train one with `bench experts train {task.name} --run {run}`")
+    card = measure_card(task, src, n_episodes)
+    stage = EXPERTS_DIR / f".{task.name}.promote-{uuid.uuid4().hex[:8]}"
+    live = task.expert_dir
+    try:
+        stage.mkdir(parents=True)
+        for name in SHIPPED_FILES:
+            if name != "card.json" and (src / name).exists():
+                shutil.copy2(src / name, stage / name)
+        atomic_write_text(stage / "card.json", json.dumps(card, indent=2, default=str))
+        backup = candidates_dir(task) / time.strftime("previous-%Y%m%dT%H%M%SZ", time.gmtime())
+        backup.parent.mkdir(parents=True, exist_ok=True)
+        if not live.exists():
+            os.rename(stage, live)
+        elif _exchange(stage, live):
+            os.rename(stage, backup)  # stage now holds the replaced expert
+        else:  # no atomic exchange here: two renames, the folder briefly absent
+            os.rename(live, backup)
+            os.rename(stage, live)
+    except OSError as exc:
+        raise StorageError(f"could not promote {run!r} to {live} ({exc.strerror}); the shipped "
+                           "expert is unchanged unless this says otherwise") from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return card
+
+
+def load_expert_weights_only(task: Task, folder: Path | None = None) -> ExpertPolicy:
+    """Load the expert weights in ``folder`` (default: the shipped one) without its card."""
+    folder = Path(folder or task.expert_dir)
+    if not (folder / "policy.pt").exists():
+        raise ExpertError(f"expert weights missing in {folder}; train a candidate with "
+                          f"`bench experts train {task.name}`")
+    meta_path = folder / "train_meta.json"
     kwargs = (json.loads(meta_path.read_text())["settings"]["policy_kwargs"]
               if meta_path.exists() else PPO_CONFIGS[task.name]["policy_kwargs"])
     policy = _build_policy(task, kwargs)
-    policy.load_state_dict(torch.load(task.expert_dir / "policy.pt", map_location="cpu",
+    policy.load_state_dict(torch.load(folder / "policy.pt", map_location="cpu",
                                       weights_only=True))
     policy.eval()
     mean = var = None
-    rms = task.expert_dir / "obs_rms.npz"
+    rms = folder / "obs_rms.npz"
     if rms.exists():
         stats = np.load(rms)
         mean, var = stats["mean"], stats["var"]
-    return ExpertPolicy(task, policy, mean, var, expert_hash(task))
+    return ExpertPolicy(task, policy, mean, var, expert_hash(folder))

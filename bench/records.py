@@ -7,20 +7,21 @@ git commit, compute used, and the per-episode returns and normalised scores.
 
 from __future__ import annotations
 
+import hashlib
 import json
-import os
-import subprocess
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.tasks import REPO_ROOT
+from bench.atomic import atomic_write_text
+from bench.errors import RecordError
 
-SCHEMA = "noisyil.result/1"
+SCHEMA = "noisyil.result/2"
+#: records written before cells carried their definition; read, but always stale
+LEGACY_SCHEMAS = ("noisyil.result/1",)
 
-
-class RecordError(ValueError):
-    """A record file that cannot be read; the message names the file and the fix."""
+__all__ = ["SCHEMA", "RecordError", "ResultRecord", "read_record", "read_records",
+           "record_digest", "write_record"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,15 @@ class ResultRecord:
             "eval_env_steps", "batched_fits"}.
         fit_info: what the method reported about its fit (per-iteration loss and weight
             statistics for BCND, classifier risk, thresholds, ...).
+        definition: what defines the experiment behind the number (resolved config, the
+            budget the method was given, dataset id, evaluation protocol, normalisation
+            references; see :mod:`bench.definition`); a record is reused only while its
+            cell's current definition is the same.
+        definition_sha: SHA-256 of ``definition`` in canonical JSON.
+        stochastic: the same evaluation episodes with actions sampled from the learned
+            policy: {"returns", "normalized"} (empty for methods without a stochastic policy).
+        episodes: per-episode diagnostics on the deterministic run ("lengths" and, for the
+            locomotion tasks, "x_distance": metres travelled along x).
     """
 
     cell_id: str
@@ -69,6 +79,10 @@ class ResultRecord:
     git_commit: str = ""
     created: str = ""
     error: dict[str, str] | None = None
+    definition: dict[str, Any] = field(default_factory=dict)
+    definition_sha: str = ""
+    stochastic: dict[str, Any] = field(default_factory=dict)
+    episodes: dict[str, Any] = field(default_factory=dict)
     schema: str = SCHEMA
 
     def __post_init__(self) -> None:
@@ -79,42 +93,70 @@ class ResultRecord:
 
     @property
     def score(self) -> float:
-        """Mean normalised score over the evaluation episodes."""
+        """Mean normalised score over the evaluation episodes (deterministic acting)."""
         if not self.normalized:
             return float("nan")
         return float(sum(self.normalized) / len(self.normalized))
 
+    @property
+    def stochastic_score(self) -> float:
+        """Mean normalised score with sampled actions on the same episodes (NaN if absent)."""
+        values = self.stochastic.get("normalized") or []
+        return float(sum(values) / len(values)) if values else float("nan")
+
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    @property
+    def legacy(self) -> bool:
+        """Written before records carried their cell's definition (so never reusable)."""
+        return self.schema in LEGACY_SCHEMAS
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ResultRecord:
-        if d.get("schema") != SCHEMA:
+        if d.get("schema") != SCHEMA and d.get("schema") not in LEGACY_SCHEMAS:
             raise ValueError(f"unknown record schema {d.get('schema')!r} (expected {SCHEMA})")
         known = {f for f in cls.__dataclass_fields__}
         return cls(**{k: v for k, v in d.items() if k in known})
 
 
+def _canonical(d: dict[str, Any]) -> str:
+    return json.dumps(d, sort_keys=True, allow_nan=True, separators=(",", ":"))
+
+
+def record_digest(d: dict[str, Any]) -> str:
+    """SHA-256 of a record's JSON content without its ``digest`` field."""
+    body = {k: v for k, v in d.items() if k != "digest"}
+    return hashlib.sha256(_canonical(json.loads(_canonical(body))).encode()).hexdigest()
+
+
 def write_record(record: ResultRecord, folder: Path) -> Path:
-    """Write ``record`` to ``folder/<cell_id>.json`` through a temp file and a rename."""
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{record.cell_id}.json"
-    tmp = folder / f".{record.cell_id}.json.tmp{os.getpid()}"
-    with open(tmp, "w") as fh:
-        json.dump(record.to_dict(), fh, indent=1, allow_nan=True)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
+    """Write ``record`` to ``folder/<cell_id>.json`` atomically, with a content digest.
+
+    The digest lets a reader tell a record that was edited after it was written.
+    """
+    d = json.loads(json.dumps(record.to_dict(), allow_nan=True))
+    d["digest"] = record_digest(d)
+    return atomic_write_text(Path(folder) / f"{record.cell_id}.json",
+                             json.dumps(d, indent=1, allow_nan=True))
 
 
 def read_record(path: Path) -> ResultRecord:
-    """Read one record (one-line :class:`RecordError` when it is damaged)."""
+    """Read one record; one-line :class:`RecordError` when it is damaged or was edited."""
+    fix = "delete it and rerun the suite to recompute that cell"
     try:
-        return ResultRecord.from_dict(json.loads(Path(path).read_text()))
-    except (json.JSONDecodeError, ValueError, TypeError) as exc:
-        raise RecordError(f"result record {path} is corrupted ({str(exc)[:60]}); delete it "
-                          "and rerun the suite to recompute that cell") from None
+        d = json.loads(Path(path).read_text())
+        if not isinstance(d, dict):
+            raise ValueError("not a JSON object")
+        if d.get("schema") == SCHEMA and d.get("digest") != record_digest(d):
+            raise RecordError(f"result record {path} was changed after it was written (its "
+                              f"digest does not match); {fix}")
+        return ResultRecord.from_dict(d)
+    except RecordError:
+        raise
+    except (json.JSONDecodeError, UnicodeDecodeError, ValueError, TypeError) as exc:
+        raise RecordError(f"result record {path} is corrupted ({str(exc)[:60]}); {fix}"
+                          ) from None
 
 
 def read_records(folder: Path, strict: bool = True) -> list[ResultRecord]:
@@ -134,15 +176,3 @@ def read_records(folder: Path, strict: bool = True) -> list[ResultRecord]:
                 raise
     return out
 
-
-def git_commit() -> str:
-    """The current commit of the project checkout (with ``-dirty`` if modified), or ''."""
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
-                             text=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=REPO_ROOT, capture_output=True, text=True,
-                               timeout=5).stdout.strip()
-        return f"{sha}-dirty" if sha and dirty else sha
-    except (OSError, subprocess.SubprocessError):
-        return ""

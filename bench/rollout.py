@@ -43,6 +43,15 @@ class Episode:
     truncations: list = field(default_factory=list)
     flags: list = field(default_factory=list)
     done: bool = False
+    x_start: float | None = None  # root x position at reset (MuJoCo tasks), metres
+    x_end: float | None = None  # ... and at the last step
+
+    @property
+    def x_distance(self) -> float | None:
+        """Metres travelled along x (None for tasks without a MuJoCo root position)."""
+        if self.x_start is None or self.x_end is None:
+            return None
+        return float(self.x_end - self.x_start)
 
     @property
     def length(self) -> int:
@@ -51,6 +60,11 @@ class Episode:
     @property
     def ret(self) -> float:
         return float(np.sum(self.rewards))
+
+
+def _root_x(env) -> float | None:
+    data = getattr(env.unwrapped, "data", None)  # MuJoCo envs expose their MjData
+    return None if data is None else float(data.qpos[0])
 
 
 def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
@@ -87,6 +101,7 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
                     episodes.append(ep)
                     next_index += 1
                     obs, _ = envs[i].reset(seed=seed)
+                    ep.x_start = _root_x(envs[i])
                     if record:
                         ep.observations.append(obs)
                     slots[i] = (ep, rng, obs)
@@ -116,6 +131,7 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
                     if budget_hit and not (term or trunc):
                         ep.truncations[-1] = True
                     ep.done = True
+                    ep.x_end = _root_x(envs[i])
                     slots[i] = None
                 else:
                     slots[i] = (ep, rng, obs)

@@ -2,7 +2,11 @@
 
 Resume is by construction: a cell's record is ``records/<cell_id>.json``, written atomically
 when the cell ends, so a rerun after Ctrl-C or ``kill -9`` finds exactly the finished cells
-and recomputes only the others (failed cells are retried).
+and recomputes only the others (failed cells are retried).  A finished record counts only
+while it is the same experiment as the cell today (:mod:`bench.definition`): a record made
+under another config, budget, dataset or evaluation protocol is *stale*, and the run refuses
+to mix it in unless ``--rerun-stale`` replaces it.  One run holds a folder at a time
+(:mod:`bench.locks`).
 """
 
 from __future__ import annotations
@@ -14,10 +18,14 @@ import sys
 import time
 from pathlib import Path
 
+from bench.atomic import sweep_temp_files
 from bench.cellwork import Job, ensure_datasets
-from bench.errors import BenchError
+from bench.definition import cell_definition, stale_reason
+from bench.errors import BenchError, InputError, StaleRecordsError
+from bench.locks import ResultsLock
 from bench.methods import load_methods
-from bench.records import RecordError, git_commit, read_record, write_record
+from bench.provenance import git_commit
+from bench.records import ResultRecord, read_record, write_record
 from bench.suites import PROFILES, SUITES, Cell, Profile
 
 FILTER_KEYS = ("method", "label", "task", "noise", "eps", "n_pairs", "seed")
@@ -124,14 +132,36 @@ def _check_results_dir(path: Path) -> Path:
     return path / "records"
 
 
-def finished_ids(records_dir: Path) -> set[str]:
-    """Cell ids with an ``ok`` record; a corrupted record is an error naming the file."""
-    done = set()
-    for path in records_dir.glob("*.json"):
+def stored_records(records_dir: Path) -> dict[str, ResultRecord]:
+    """{cell id: record} of a records folder; a damaged record is an error naming the file."""
+    out = {}
+    for path in sorted(records_dir.glob("*.json")):
         rec = read_record(path)  # raises RecordError naming the file
-        if rec.status == "ok":
-            done.add(rec.cell_id)
-    return done
+        out[rec.cell_id] = rec
+    return out
+
+
+def finished_ids(records_dir: Path) -> set[str]:
+    """Cell ids with an ``ok`` record (whatever their definition)."""
+    return {cid for cid, rec in stored_records(records_dir).items() if rec.status == "ok"}
+
+
+def split_done(cells: list[Cell], profile: Profile, stored: dict[str, ResultRecord]
+               ) -> tuple[list[Cell], list[Cell], dict[str, str]]:
+    """(done, pending, {cell id: stale reason}); stale cells are among the pending ones."""
+    done, pending, stale = [], [], {}
+    for cell in cells:
+        rec = stored.get(cell.cell_id)
+        if rec is None or rec.status != "ok":
+            pending.append(cell)
+            continue
+        reason = stale_reason(rec, cell_definition(cell, profile))
+        if reason:
+            stale[cell.cell_id] = reason
+            pending.append(cell)
+        else:
+            done.append(cell)
+    return done, pending, stale
 
 
 def main(args: argparse.Namespace) -> None:
@@ -154,21 +184,34 @@ def main(args: argparse.Namespace) -> None:
     if missing:
         raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "
                          f"with --filter, e.g. --filter method=bcnd (see `bench list methods`)")
+    if getattr(args, "jobs", 1) < 1:
+        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
     results = Path(args.results or Path("results") / args.suite)
     records_dir = _check_results_dir(results)
-    try:
-        done = finished_ids(records_dir)
-    except RecordError as exc:
-        raise BenchError(str(exc)) from None
-    pending = [c for c in cells if c.cell_id not in done]
-    print(f"suite {args.suite} ({profile.name}): {len(cells)} cells, {len(cells) - len(pending)} "
-          f"already done, {len(pending)} to run -> {results}", flush=True)
-    if pending:
-        _run_pending(args, profile, pending, records_dir)
+    with ResultsLock(results) as lock:
+        if lock.removed_stale:
+            held = lock.removed_stale
+            print(f"removed the stale lock of pid {held.get('pid')} (no longer running)")
+        sweep_temp_files(records_dir, older_than_s=0)  # only this run writes here now
+        stored = stored_records(records_dir)
+        done, pending, stale = split_done(cells, profile, stored)
+        if stale and not getattr(args, "rerun_stale", False):
+            first = next(iter(stale.values()))
+            raise StaleRecordsError(
+                f"{len(stale)} of the {len(cells)} cells have stale records in {records_dir} "
+                f"(made under another definition, e.g. {first}); rerun with --rerun-stale to "
+                "replace them, or pass a new --results folder")
+        print(f"suite {args.suite} ({profile.name}): {len(cells)} cells, {len(done)} already "
+              f"done, {len(pending)} to run"
+              + (f" ({len(stale)} stale, replaced)" if stale else "") + f" -> {results}",
+              flush=True)
+        if pending:
+            _run_pending(args, profile, pending, records_dir)
     if not args.no_report:
         import reports
+        from bench.definition import stale_in_folder
 
-        path = reports.write_report(results, formats=("md",))
+        path = reports.write_report(results, formats=("md",), stale=stale_in_folder(results))
         print(f"report: {path}")
 
 

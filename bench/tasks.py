@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from bench import acrobot
+from bench.errors import ExpertError
 from bench.registry import Registry
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -86,17 +87,21 @@ class Task:
         if not path.exists():
             started = (self.expert_dir / "_checkpoints" / "model.zip").exists()
             resume = " --resume" if started else ""
-            raise FileNotFoundError(
-                f"no expert for {self.name} at {self.expert_dir}; "
-                f"train one with `bench experts train {self.name}{resume}`"
+            raise ExpertError(
+                f"no expert for {self.name} at {self.expert_dir}; train a candidate with "
+                f"`bench experts train {self.name}{resume}` and promote it"
             )
-        return json.loads(path.read_text())
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ExpertError(f"the card of {self.name} ({path}) cannot be read ({exc}); "
+                              f"restore it with `git checkout -- {path}`") from None
 
     def reference_returns(self) -> tuple[float, float]:
         """(random return, expert return) used to normalise scores."""
         refs = self.card().get("references")
         if not refs:
-            raise ValueError(
+            raise ExpertError(
                 f"expert card of {self.name} has no reference returns; "
                 f"run `bench experts eval {self.name} --write-card`"
             )

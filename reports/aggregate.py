@@ -29,13 +29,20 @@ KEYS: list[str] = ["suite", "label", "kind", "task", "noise", "eps", "n_pairs"]
 PROBLEM: list[str] = ["task", "noise", "eps", "n_pairs"]
 ALL_TASKS = "all tasks"
 
+#: which score a frame's ``score`` column holds
+ACTING = ("deterministic", "stochastic")
+
 _COMPUTE = ("wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps", "eval_env_steps")
 
 
-def records_frame(records: Iterable[ResultRecord]) -> pd.DataFrame:
+def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
+                  ) -> pd.DataFrame:
     """One row per record (ok and failed) with its coordinates, score, compute and error.
 
-    ``eps`` is NaN for pooled (Table 1) data; ``score`` is NaN for failed cells.
+    ``eps`` is NaN for pooled (Table 1) data; ``score`` is NaN for failed cells.  ``score``
+    is the deterministic-acting score, or with ``acting="stochastic"`` the sampled-action one
+    (NaN for records made before both were recorded); both are also columns of their own,
+    beside the mean x distance per episode (locomotion tasks).
     """
     rows = []
     for r in records:
@@ -43,12 +50,17 @@ def records_frame(records: Iterable[ResultRecord]) -> pd.DataFrame:
         message = str(err.get("message", "") or "").strip()
         ds = r.dataset or {}
         comp = r.compute or {}
+        det = r.score if r.status == "ok" else float("nan")
+        sto = r.stochastic_score if r.status == "ok" else float("nan")
+        xs = [x for x in (r.episodes or {}).get("x_distance", []) if x is not None]
         rows.append({
             "cell_id": r.cell_id, "suite": r.suite, "profile": r.profile, "method": r.method,
             "label": r.label, "kind": r.kind, "task": r.task, "noise": r.noise,
             "eps": float("nan") if r.eps is None else float(r.eps),
             "n_pairs": int(r.n_pairs), "seed": int(r.seed), "status": r.status,
-            "score": r.score if r.status == "ok" else float("nan"),
+            "score": sto if acting == "stochastic" else det,
+            "score_deterministic": det, "score_stochastic": sto,
+            "x_distance": float(np.mean(xs)) if xs else float("nan"),
             "n_episodes": len(r.normalized),
             "given": ", ".join(r.given) if r.given else "",
             "dataset_id": ds.get("id"),
@@ -59,7 +71,8 @@ def records_frame(records: Iterable[ResultRecord]) -> pd.DataFrame:
             "error_message": message.splitlines()[0] if message else "",
         })
     columns = ["cell_id", "suite", "profile", "method", "label", "kind", "task", "noise", "eps",
-               "n_pairs", "seed", "status", "score", "n_episodes", "given", "dataset_id",
+               "n_pairs", "seed", "status", "score", "score_deterministic",
+               "score_stochastic", "x_distance", "n_episodes", "given", "dataset_id",
                "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "error_type",
                "error_message"]
     return pd.DataFrame(rows, columns=columns)

@@ -46,6 +46,9 @@ def resolve_results(results: str | Path | None, root: Path = DEFAULT_RESULTS) ->
 def main(args: argparse.Namespace) -> Path:
     """Run ``bench report`` for parsed ``args`` (.results, .format, .out, .no_figures).
 
+    Optional: ``.stale`` ({cell id: reason}, computed by the caller from today's cell
+    definitions), ``.include_stale`` and ``.acting`` (see :func:`reports.report.build_report`).
+
     An optional ``.reps`` sets the bootstrap replications of the IQM intervals (default 2000).
 
     Prints and returns the path of the written report.
@@ -55,6 +58,9 @@ def main(args: argparse.Namespace) -> Path:
     path = write_report(results, formats=(getattr(args, "format", None) or "md",),
                         figures=not getattr(args, "no_figures", False),
                         out_dir=Path(out) if out else None,
-                        reps=int(getattr(args, "reps", None) or 2000))
+                        reps=int(getattr(args, "reps", None) or 2000),
+                        stale=getattr(args, "stale", None),
+                        include_stale=bool(getattr(args, "include_stale", False)),
+                        acting=getattr(args, "acting", None) or "deterministic")
     print(path)
     return path

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from bench.errors import BenchError
 from bench.records import read_records
 from reports import aggregate as agg_mod
 from reports import tables
@@ -29,7 +30,7 @@ CONVENTIONS = [
 ]
 
 
-class ReportError(ValueError):
+class ReportError(BenchError, ValueError):
     """A report that cannot be made; the one-line message names the fix."""
 
 
@@ -47,8 +48,15 @@ class Report:
     notes: list[str] = field(default_factory=list)
 
 
-def build_report(results_dir: Path, reps: int = 2000, seed: int = 0) -> Report:
+def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
+                 stale: dict[str, str] | None = None, include_stale: bool = False,
+                 acting: str = "deterministic") -> Report:
     """Read ``results_dir``'s records and aggregate them (no files written).
+
+    ``stale`` maps the cell ids of stale records (see :mod:`bench.definition`) to the reason;
+    they are left out of every table unless ``include_stale``.  ``acting`` picks the score
+    shown: ``deterministic`` (the record's score) or ``stochastic`` (sampled actions on the
+    same episodes).
 
     Raises :class:`bench.records.RecordError` for a missing folder or a damaged record and
     :class:`ReportError` when there is nothing finished to report.
@@ -58,8 +66,28 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0) -> Report:
     if not records:
         raise ReportError(f"no result records in {results_dir}; run a suite first "
                           "(`bench run --suite quickstart`) or pass the suite's results folder")
-    cells = agg_mod.records_frame(records)
-    ok, notes = agg_mod.ok_cells(cells)
+    if acting not in agg_mod.ACTING:
+        raise ReportError(f"unknown acting protocol {acting!r}; use one of "
+                          f"{', '.join(agg_mod.ACTING)}")
+    cells = agg_mod.records_frame(records, acting=acting)
+    notes = [f"scores: {acting} acting" + (" (sampled actions on the same episodes)"
+                                            if acting == "stochastic" else "")]
+    stale = stale or {}
+    if stale:
+        first_id, first = next(iter(stale.items()))
+        verb = "kept, marked stale" if include_stale else "left out of every table"
+        notes.append(f"{len(stale)} stale record(s) {verb}: made under another definition of "
+                     f"their cell (e.g. {first_id}: {first}); `bench run ... --rerun-stale` "
+                     "recomputes them")
+        if include_stale:
+            cells.loc[cells["cell_id"].isin(stale), "label"] += " [stale]"
+        else:
+            cells = cells[~cells["cell_id"].isin(stale)].reset_index(drop=True)
+        if cells.empty:
+            raise ReportError(f"every record in {results_dir} is stale (e.g. {first}); rerun "
+                              "the suite with --rerun-stale, or pass --include-stale")
+    ok, more = agg_mod.ok_cells(cells)
+    notes += more
     if ok.empty:
         failed = cells[cells["status"] == "failed"]
         first = failed.iloc[0] if len(failed) else cells.iloc[0]
@@ -161,7 +189,9 @@ def _formats(formats: Sequence[str] | str) -> list[str]:
 
 
 def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: bool = True,
-                 out_dir: Path | None = None, reps: int = 2000, seed: int = 0) -> Path:
+                 out_dir: Path | None = None, reps: int = 2000, seed: int = 0,
+                 stale: dict[str, str] | None = None, include_stale: bool = False,
+                 acting: str = "deterministic") -> Path:
     """Write the report of ``results_dir`` and return the path of the main report file.
 
     Args:
@@ -172,12 +202,14 @@ def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: b
         figures: draw the figures (``figures/<suite>_<kind>.png`` and ``.pdf``).
         out_dir: where to write (default ``results_dir/report``).
         reps, seed: bootstrap replications and seed of the IQM confidence intervals.
+        stale, include_stale, acting: see :func:`build_report`.
 
     Every file is written through a temporary file and a rename.
     """
     names = _formats(formats)
     results_dir = Path(results_dir)
-    report = build_report(results_dir, reps=reps, seed=seed)
+    report = build_report(results_dir, reps=reps, seed=seed, stale=stale,
+                          include_stale=include_stale, acting=acting)
     out_dir = Path(out_dir) if out_dir is not None else results_dir / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
     figs: dict[str, list[FigureFile]] = {}

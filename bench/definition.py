@@ -1,0 +1,143 @@
+"""What defines the experiment behind a cell's number, and whether a stored record still matches.
+
+A cell's coordinates (suite, profile name, variant, task, noise, eps, N, seed) give its id;
+its *definition* is everything that decides the number it produces under today's code:
+
+* the method's resolved config (defaults, the profile's budgets, the variant's overrides),
+* the budget handed to it besides its config (env steps, the labelled fraction),
+* the evaluation protocol (:data:`bench.evaluation.PROTOCOL`) and episode count,
+* the dataset id (spec plus the expert's hash) and the normalisation references of the card.
+
+A record is reused only while its definition equals the cell's current one and its dataset
+checksum equals the stored dataset's (where that dataset is in the store).  Otherwise it is
+*stale*: ``bench run`` refuses to mix it in (``--rerun-stale`` replaces it) and ``bench report``
+leaves it out of the tables.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+from bench.records import ResultRecord
+from bench.suites import PROFILES, Cell, Profile
+
+
+def _plain(obj: Any) -> Any:
+    """``obj`` as plain JSON values (tuples become lists), as a record stores it."""
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def cell_definition(cell: Cell, profile: Profile) -> dict[str, Any]:
+    """The current definition of ``cell`` under ``profile`` (cheap: builds no data)."""
+    from bench.access import LABELLED_FRACTION
+    from bench.cellwork import dataset_id, make_method
+    from bench.evaluation import PROTOCOL
+    from bench.methods import Info
+    from bench.tasks import get_task
+
+    method = make_method(cell, profile)
+    given: dict[str, Any] = {}
+    if Info.ENV in method.needs:
+        given["env_step_budget"] = int(profile.env_steps)
+    if Info.CONFIDENCE in method.needs:
+        given["labelled_fraction"] = LABELLED_FRACTION
+    r_random, r_expert = get_task(cell.task).reference_returns()
+    return _plain({
+        "method": cell.method,
+        "overrides": [list(kv) for kv in cell.overrides],
+        "config": method.config.to_dict(),
+        "given": given,
+        "evaluation": {**PROTOCOL, "episodes": int(profile.eval_episodes)},
+        "dataset_id": dataset_id(cell),
+        "references": {"random": r_random, "expert": r_expert},
+    })
+
+
+def definition_sha(definition: dict[str, Any]) -> str:
+    """SHA-256 of a definition in canonical JSON."""
+    return hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
+
+
+def first_difference(old: Any, new: Any, path: str = "") -> str | None:
+    """The first place two definitions differ, as ``key.path: old -> new`` (None if equal)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            sub = f"{path}.{key}" if path else str(key)
+            if key not in old or key not in new:
+                return f"{sub}: {old.get(key, '(absent)')!r} -> {new.get(key, '(absent)')!r}"
+            found = first_difference(old[key], new[key], sub)
+            if found:
+                return found
+        return None
+    return None if old == new else f"{path}: {old!r} -> {new!r}"
+
+
+def record_cell(record: ResultRecord) -> Cell:
+    """The cell a record was produced for, from the record alone (no suite lookup)."""
+    overrides = tuple((k, _frozen(v)) for k, v in record.definition.get("overrides", []))
+    return Cell(record.suite, record.profile, record.method, record.label, overrides,
+                record.task, record.noise, record.eps, record.n_pairs, record.seed)
+
+
+def _frozen(value: Any) -> Any:
+    return tuple(_frozen(v) for v in value) if isinstance(value, list) else value
+
+
+def stored_checksum(ds_id: str) -> str | None:
+    """The checksum in the store's sidecar of ``ds_id``, or None when it is not stored."""
+    from bench.datasets import SIDECAR, dataset_dir
+
+    path = dataset_dir(ds_id) / SIDECAR
+    try:
+        return json.loads(path.read_text()).get("checksum")
+    except (OSError, ValueError):
+        return None
+
+
+def stale_reason(record: ResultRecord, current: dict[str, Any] | None = None) -> str | None:
+    """Why ``record`` no longer stands for its cell (None when it does).
+
+    ``current`` is the cell's current definition; by default it is recomputed from the
+    record's own coordinates and overrides.
+    """
+    if record.legacy or not record.definition:
+        return "written before records carried their definition"
+    if current is None:
+        if record.profile not in PROFILES:
+            return f"profile {record.profile!r} no longer exists"
+        try:
+            current = cell_definition(record_cell(record), PROFILES.spec(record.profile))
+        except Exception as exc:  # noqa: BLE001 - a cell that cannot be defined is stale
+            return f"its cell cannot be defined any more ({type(exc).__name__}: {exc})"
+    diff = first_difference(record.definition, current)
+    if diff:
+        return diff
+    have = (record.dataset or {}).get("checksum")
+    now = stored_checksum(current["dataset_id"])
+    if have and now and have != now:
+        return f"dataset {current['dataset_id']} was rebuilt with other content"
+    return None
+
+
+def stale_records(records: list[ResultRecord]) -> dict[str, str]:
+    """{cell id: reason} for the ``ok`` records that no longer stand for their cells."""
+    out = {}
+    for rec in records:
+        if rec.status == "ok":
+            reason = stale_reason(rec)
+            if reason:
+                out[rec.cell_id] = reason
+    return out
+
+
+def stale_in_folder(results_dir) -> dict[str, str]:
+    """:func:`stale_records` of a results folder ({} when it holds no readable records)."""
+    from bench.errors import RecordError
+    from bench.records import read_records
+
+    try:
+        return stale_records(read_records(results_dir))
+    except RecordError:
+        return {}  # the report names the damaged file itself

@@ -1,0 +1,50 @@
+"""Where a stored artefact came from: package versions, the project's version and git commit."""
+
+from __future__ import annotations
+
+import subprocess
+from functools import lru_cache
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+#: packages whose behaviour a stored artefact (expert, dataset, record) depends on
+TRACKED_PACKAGES = ("gymnasium", "mujoco", "stable-baselines3", "torch", "numpy", "imitation",
+                    "d3rlpy", "minari", "box2d")
+
+
+def package_versions() -> dict[str, str]:
+    """Installed versions of :data:`TRACKED_PACKAGES` ("missing" for absent ones)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in TRACKED_PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "missing"
+    return out
+
+
+def project_version() -> str:
+    """The installed version of noisy-il-bench (``unknown`` when run from a bare checkout)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("noisy-il-bench")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+@lru_cache(maxsize=1)
+def git_commit() -> str:
+    """The checkout's commit (``-dirty`` when tracked files are modified), or ''."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                             text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=REPO_ROOT, capture_output=True, text=True,
+                               timeout=5).stdout.strip()
+        return f"{sha}-dirty" if sha and dirty else sha
+    except (OSError, subprocess.SubprocessError):
+        return ""
