@@ -34,7 +34,7 @@ from bench.atomic import atomic_write_text
 from bench.errors import ExpertError, InputError, StorageError
 from bench.expert_configs import PPO_CONFIGS
 from bench.provenance import package_versions
-from bench.tasks import EXPERTS_DIR, Task
+from bench.tasks import Task
 
 WEIGHT_FILES = ("policy.pt", "obs_rms.npz")
 #: what a promoted expert folder holds (whatever of these the candidate has)
@@ -147,7 +147,7 @@ def _build_policy(task: Task, policy_kwargs: dict[str, Any]):
 
 def candidates_dir(task: Task) -> Path:
     """Folder of ``task``'s training candidates (git-ignored)."""
-    return EXPERTS_DIR / ".candidates" / task.name
+    return task.expert_dir.parent / ".candidates" / task.name
 
 
 def candidate_dir(task: Task, run: str) -> Path:
@@ -456,7 +456,7 @@ def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
         raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
                          f"train one with `bench experts train {task.name} --run {run}`")
     card = measure_card(task, src, n_episodes)
-    stage = EXPERTS_DIR / f".{task.name}.promote-{uuid.uuid4().hex[:8]}"
+    stage = task.expert_dir.parent / f".{task.name}.promote-{uuid.uuid4().hex[:8]}"
     live = task.expert_dir
     try:
         stage.mkdir(parents=True)

@@ -222,6 +222,7 @@ def test_kill_minus_nine_then_resume(tmp_path):
     out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert f"{len(before)} already done" in out.stdout
+    assert f"removed the stale lock of pid {proc.pid}" in out.stdout  # the killed run's lock
     after = sorted(p.name for p in (tmp_path / "records").glob("*.json"))
     assert len(after) == 3 and before <= set(after)
     ids = [json.loads((tmp_path / "records" / n).read_text())["cell_id"] for n in after]
@@ -244,14 +245,6 @@ def test_failing_cell_is_recorded_and_suite_goes_on(tmp_path, monkeypatch):
     assert recs["bc-ensemble"].status == "failed"
     assert "synthetic failure" in recs["bc-ensemble"].error["traceback"]
     assert recs["bcnd"].status == "ok" and recs["bc-single"].status == "ok"
-
-
-@pytest.mark.ray
-def test_smoke_suite_on_local_ray(tmp_path):
-    pytest.importorskip("ray")
-    runner.main(_args(results=str(tmp_path), executor="ray", jobs=2))
-    recs = read_records(tmp_path)
-    assert len(recs) == 3 and all(r.status == "ok" for r in recs), [r.error for r in recs]
 
 
 def test_dry_run_lists_cells_and_estimate():

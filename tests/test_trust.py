@@ -1,0 +1,514 @@
+"""Trust: records reused only for the same experiment, shipped experts protected, faults and
+bad input met as a user meets them (one ``error:`` line, exit 2, nothing half-written)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import errno
+import hashlib
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from bench import cli, runner
+from bench.errors import (
+    DatasetError,
+    ExpertError,
+    LockError,
+    RecordError,
+    StaleRecordsError,
+    StorageError,
+)
+from bench.records import read_record, read_records, write_record
+from bench.suites import PROFILES
+
+REPO = Path(__file__).resolve().parent.parent
+EXPERTS = REPO / "datasets" / "experts"
+
+
+def _args(**kw) -> argparse.Namespace:
+    base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
+                filter=None, results=None, dry_run=False, no_report=True, rerun_stale=False)
+    base.update(kw)
+    return argparse.Namespace(**base)
+
+
+def _tree_digest(*roots: Path) -> dict[str, str]:
+    """{path: sha256} of every file under ``roots`` (to show that nothing changed)."""
+    out = {}
+    for root in roots:
+        for p in sorted(Path(root).rglob("*")):
+            if p.is_file():
+                out[str(p)] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+@pytest.fixture
+def own_store(tmp_path, monkeypatch):
+    """A dataset store of the test's own (tests here damage datasets on purpose)."""
+    store = tmp_path / "store"
+    monkeypatch.setenv("NOISYIL_DATASETS", str(store))
+    return store
+
+
+@pytest.fixture
+def smoke_profile(monkeypatch):
+    """Swap the registered ``smoke`` profile for a changed copy (restored afterwards)."""
+    original = PROFILES.spec("smoke")
+
+    def swap(**changes):
+        PROFILES.unregister("smoke")
+        PROFILES.register("smoke", dataclasses.replace(original, **changes))
+
+    yield swap
+    if PROFILES.spec("smoke") is not original:
+        PROFILES.unregister("smoke")
+        PROFILES.register("smoke", original)
+
+
+# ------------------------------------------------------------------------------------------
+# 1. stale records
+
+
+def test_changed_profile_or_default_makes_records_stale(tmp_path, smoke_profile, monkeypatch):
+    runner.main(_args(results=str(tmp_path)))
+    first = {r.cell_id: r for r in read_records(tmp_path)}
+    assert all(r.definition["config"]["epochs"] == 2 for r in first.values())
+
+    smoke_profile(epochs=3)  # a profile value the BC family uses
+    with pytest.raises(StaleRecordsError) as err:
+        runner.main(_args(results=str(tmp_path)))
+    msg = str(err.value)
+    assert "3 of the 3 cells have stale records" in msg and "config.epochs: 2 -> 3" in msg
+    assert "--rerun-stale" in msg and "--results" in msg
+    assert {r.cell_id: r.created for r in read_records(tmp_path)} == {
+        k: r.created for k, r in first.items()}  # the refusal wrote nothing
+
+    from bench.definition import stale_in_folder
+    from reports.report import ReportError, build_report
+
+    assert len(stale_in_folder(tmp_path)) == 3
+    with pytest.raises(ReportError, match="every record .* is stale"):
+        build_report(tmp_path, reps=50, stale=stale_in_folder(tmp_path))
+    marked = build_report(tmp_path, reps=50, stale=stale_in_folder(tmp_path),
+                          include_stale=True)
+    assert all(label.endswith("[stale]") for label in marked.cells["label"])
+
+    runner.main(_args(results=str(tmp_path), rerun_stale=True))
+    again = read_records(tmp_path)
+    assert len(again) == 3 and all(r.definition["config"]["epochs"] == 3 for r in again)
+    assert stale_in_folder(tmp_path) == {}
+
+    # a changed config default (here BCND's learning rate) is a different experiment too
+    from baselines import bc
+    from bcnd import BCNDConfig
+
+    real = bc.BCFamily.default_config.__func__
+    monkeypatch.setattr(bc.BCFamily, "default_config", classmethod(
+        lambda cls: dataclasses.replace(real(cls), learning_rate=3e-4)))
+    with pytest.raises(StaleRecordsError, match=r"config.learning_rate: 0.0001 -> 0.0003"):
+        runner.main(_args(results=str(tmp_path)))
+    assert BCNDConfig().learning_rate == 1e-4
+
+
+def test_stale_refusal_as_a_user_sees_it(tmp_path, smoke_profile, capsys):
+    assert cli.main(["run", "--suite", "smoke", "--no-report", "--results", str(tmp_path)]) == 0
+    smoke_profile(eval_episodes=3)
+    capsys.readouterr()
+    assert cli.main(["run", "--suite", "smoke", "--no-report", "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: 3 of the 3 cells have stale records")
+    assert "evaluation.episodes: 2 -> 3" in err[0]
+
+
+def test_legacy_and_other_dataset_records_are_stale(tmp_path):
+    runner.main(_args(results=str(tmp_path)))
+    rec = read_records(tmp_path)[0]
+    from bench.definition import stale_reason
+
+    legacy = dataclasses.replace(rec, schema="noisyil.result/1", definition={})
+    assert "before records carried" in stale_reason(legacy)
+    moved = dataclasses.replace(rec, dataset={**rec.dataset, "checksum": "0" * 64})
+    assert "rebuilt with other content" in stale_reason(moved)
+    assert stale_reason(rec) is None
+
+
+# ------------------------------------------------------------------------------------------
+# 2. shipped experts
+
+
+@pytest.fixture
+def experts_copy(tmp_path, monkeypatch):
+    """A copy of the shipped experts that the test may train, promote and damage."""
+    from bench import tasks
+
+    root = tmp_path / "experts"
+    shutil.copytree(EXPERTS, root, ignore=shutil.ignore_patterns("_checkpoints", ".candidates"))
+    monkeypatch.setattr(tasks, "EXPERTS_DIR", root)
+    return root
+
+
+def test_train_writes_a_candidate_and_promote_swaps_the_expert(experts_copy):
+    from bench import experts
+    from bench.tasks import get_task
+
+    task = get_task("CartPole-v1")
+    shipped = _tree_digest(task.expert_dir)
+    out = experts.train_expert(task, seed=3, timesteps=512, run="t1", checkpoint_every=256,
+                               select_episodes=2)
+    assert out == experts.candidate_dir(task, "t1") and (out / "policy.pt").exists()
+    assert _tree_digest(task.expert_dir) == shipped  # training never touches the expert
+    assert experts.list_candidates(task) == ["t1"]
+
+    card = experts.promote(task, "t1", n_episodes=3)
+    assert experts.file_sha256(task.expert_dir / "policy.pt") == experts.file_sha256(
+        out / "policy.pt") == card["files"]["policy.pt"]
+    assert experts.verify_expert(task)["evaluation"]["episodes"] == 3
+    backups = [c for c in experts.list_candidates(task) if c.startswith("previous-")]
+    assert len(backups) == 1  # the replaced expert is kept, whole
+    old = experts.candidate_dir(task, backups[0])
+    assert _tree_digest(old) == {k.replace(str(task.expert_dir), str(old)): v
+                                 for k, v in shipped.items()}
+    assert not list(experts_copy.glob(".*promote*"))
+
+
+def test_promote_refuses_before_writing(experts_copy):
+    from bench import experts
+    from bench.errors import InputError
+    from bench.tasks import get_task
+
+    task = get_task("CartPole-v1")
+    before = _tree_digest(experts_copy)
+    with pytest.raises(InputError, match="no trained candidate 'ghost'"):
+        experts.promote(task, "ghost")
+    with pytest.raises(InputError, match="--timesteps must be a positive"):
+        experts.train_expert(task, timesteps=-5)
+    with pytest.raises(InputError, match="--resume needs a checkpoint"):
+        experts.train_expert(task, resume=True)
+    with pytest.raises(InputError, match="run name"):
+        experts.train_expert(task, run="../escape")
+    assert _tree_digest(experts_copy) == before
+
+
+def test_tampered_expert_is_refused_by_data_and_harness(experts_copy, own_store, capsys):
+    from bench.cellwork import dataset_id
+    from bench.suites import SUITES
+    from bench.tasks import get_task
+
+    task = get_task("Hopper-v4")
+    with open(task.expert_dir / "policy.pt", "ab") as fh:
+        fh.write(b"\0")
+    assert cli.main(["data", "build", "Hopper-v4", "--pairs", "100"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not match the hash in its card" in err[0]
+    cell = SUITES.spec("smoke").cells(PROFILES.spec("smoke"))[0]
+    with pytest.raises(ExpertError, match="policy.pt does not match"):
+        dataset_id(cell)
+    shutil.copy(EXPERTS / "Hopper-v4" / "policy.pt", task.expert_dir / "policy.pt")
+    dataset_id(cell)  # restored: accepted again
+    (task.expert_dir / "obs_rms.npz").unlink()
+    with pytest.raises(ExpertError, match="missing obs_rms.npz"):
+        dataset_id(cell)
+    assert not own_store.exists() or not list(own_store.rglob("*.json"))
+
+
+# ------------------------------------------------------------------------------------------
+# 3. concurrency
+
+
+def test_lock_refuses_a_live_holder_and_clears_a_dead_one(tmp_path, capsys):
+    (tmp_path / "records").mkdir()
+    lock = tmp_path / ".lock"
+    lock.write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                "purpose": "bench run", "since": "now"}))
+    with pytest.raises(LockError, match=f"in use by bench run \\(pid {os.getpid()}"):
+        runner.main(_args(results=str(tmp_path)))
+    assert not list((tmp_path / "records").glob("*.json"))
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    lock.write_text(json.dumps({"pid": dead.pid, "host": socket.gethostname()}))
+    runner.main(_args(results=str(tmp_path)))
+    assert "removed the stale lock of pid" in capsys.readouterr().out
+    assert len(read_records(tmp_path)) == 3 and not lock.exists()
+
+
+def test_two_runs_on_one_folder(tmp_path):
+    cmd = [sys.executable, "-m", "bench.cli", "run", "--suite", "smoke", "--no-report",
+           "--results", str(tmp_path)]
+    procs = [subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    outs = [(p.wait(timeout=600), p.stdout.read(), p.stderr.read()) for p in procs]
+    codes = sorted(rc for rc, _, _ in outs)
+    assert codes in ([0, 0], [0, 2]), outs
+    if codes == [0, 2]:
+        err = next(e for rc, _, e in outs if rc == 2).strip().splitlines()
+        assert len(err) == 1 and "is in use by bench run" in err[0]
+    else:  # the second started after the first finished: it found everything done
+        assert any("3 already done" in o for _, o, _ in outs)
+    names = sorted(p.name for p in (tmp_path / "records").iterdir())
+    assert len(names) == 3 and all(n.endswith(".json") for n in names)
+    assert len({read_record(tmp_path / "records" / n).cell_id for n in names}) == 3
+
+
+# ------------------------------------------------------------------------------------------
+# 4. faults
+
+
+def _killed_python(snippet: str, cwd: Path = REPO) -> int:
+    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(snippet)], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+    return proc.returncode
+
+
+def test_kill_during_dataset_build_leaves_nothing_visible(own_store):
+    rc = _killed_python("""
+        import os, signal
+        from pathlib import Path
+        from bench import datasets as D
+        real = os.rename
+        def rename(src, dst, *a, **k):
+            if Path(dst).parent.name == D.NAMESPACE:  # the final move into the store
+                os.kill(os.getpid(), signal.SIGKILL)
+            return real(src, dst, *a, **k)
+        os.rename = rename
+        D.build(D.DatasetSpec("CartPole-v1", "uniform", 0.3, 400, seed=11))
+    """)
+    assert rc == -signal.SIGKILL
+    from bench import datasets as D
+
+    assert D.list_datasets() == []
+    assert len(list(own_store.glob(f"{D.TMP_PREFIX}*"))) == 1  # the dead build's folder
+    ds = D.build(D.DatasetSpec("CartPole-v1", "uniform", 0.3, 400, seed=11))
+    assert ds.n_pairs == 400 and [m["dataset_id"] for m in D.list_datasets()] == [ds.dataset_id]
+    assert not list(own_store.glob(f"{D.TMP_PREFIX}*"))  # swept by the next build
+
+
+def test_kill_during_record_write_then_resume(tmp_path):
+    rc = _killed_python(f"""
+        import os, signal
+        from bench import atomic
+        real = os.replace
+        def replace(src, dst, *a, **k):
+            if str(dst).endswith(".json") and "records" in str(dst):
+                os.kill(os.getpid(), signal.SIGKILL)
+            return real(src, dst, *a, **k)
+        atomic.os.replace = replace
+        from bench.cli import main
+        main(["run", "--suite", "smoke", "--no-report", "--results", {str(tmp_path)!r}])
+    """)
+    assert rc == -signal.SIGKILL
+    rec_dir = tmp_path / "records"
+    assert not list(rec_dir.glob("*.json"))  # no torn record
+    assert len(list(rec_dir.glob(".*.tmp"))) == 1 and (tmp_path / ".lock").exists()
+    runner.main(_args(results=str(tmp_path)))
+    assert len(read_records(tmp_path)) == 3
+    assert not list(rec_dir.glob(".*.tmp")) and not (tmp_path / ".lock").exists()
+
+
+def test_truncated_or_edited_record_is_named(tmp_path, capsys):
+    runner.main(_args(results=str(tmp_path)))
+    paths = sorted((tmp_path / "records").glob("*.json"))
+    edited = json.loads(paths[0].read_text())
+    edited["normalized"] = [1.0 for _ in edited["normalized"]]  # a "better" score by hand
+    paths[0].write_text(json.dumps(edited))
+    with pytest.raises(RecordError, match="changed after it was written"):
+        read_record(paths[0])
+    text = paths[1].read_text()
+    paths[1].write_text(text[: len(text) // 2])
+    for argv in (["run", "--suite", "smoke", "--no-report", "--results", str(tmp_path)],
+                 ["report", str(tmp_path), "--no-figures"]):
+        capsys.readouterr()
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: result record") and (
+            "corrupted" in err[0] or "changed after" in err[0]) and "delete it" in err[0]
+
+
+def _enospc(*_a, **_k):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_full_disk_while_writing_a_record(tmp_path, monkeypatch):
+    runner.main(_args(results=str(tmp_path / "a")))
+    rec = read_records(tmp_path / "a")[0]
+    from bench import atomic
+
+    monkeypatch.setattr(atomic.os, "fsync", _enospc)
+    with pytest.raises(StorageError, match="no space left on device"):
+        write_record(rec, tmp_path / "b")
+    assert list((tmp_path / "b").iterdir()) == []
+    with pytest.raises(StorageError, match="free some space"):
+        runner.main(_args(results=str(tmp_path / "c")))
+    assert list((tmp_path / "c" / "records").iterdir()) == []
+    assert not (tmp_path / "c" / ".lock").exists()
+
+
+def test_full_disk_while_writing_a_dataset(own_store, monkeypatch):
+    import minari
+
+    from bench import datasets as D
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", _enospc)
+    with pytest.raises(StorageError, match="could not write dataset .*no space left"):
+        D.build(D.DatasetSpec("CartPole-v1", "uniform", 0.2, 300, seed=5))
+    assert D.list_datasets() == [] and not list(own_store.glob(f"{D.TMP_PREFIX}*"))
+
+
+def test_dataset_that_no_longer_matches_its_checksum(own_store, tmp_path, capsys):
+    from bench import datasets as D
+    from bench.cellwork import dataset_spec
+    from bench.suites import SUITES
+
+    cell = SUITES.spec("smoke").cells(PROFILES.spec("smoke"))[0]
+    ds = D.build(dataset_spec(cell))
+    sidecar = D.dataset_dir(ds.dataset_id) / D.SIDECAR
+    meta = json.loads(sidecar.read_text())
+    sidecar.write_text(json.dumps({**meta, "checksum": "f" * 64}))
+    with pytest.raises(DatasetError, match="does not match its checksum"):
+        D.load(ds.dataset_id)
+    assert cli.main(["run", "--suite", "smoke", "--no-report", "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not match its checksum" in err[0] and "--force" in err[0]
+    assert not list((tmp_path / "records").glob("*.json"))
+
+
+# ------------------------------------------------------------------------------------------
+# 5. executors agree
+
+
+@pytest.mark.ray
+def test_ray_records_equal_local_records(tmp_path):
+    pytest.importorskip("ray")
+    runner.main(_args(results=str(tmp_path / "local")))
+    runner.main(_args(results=str(tmp_path / "ray"), executor="ray", jobs=2))
+    local = {r.cell_id: r for r in read_records(tmp_path / "local")}
+    ray = {r.cell_id: r for r in read_records(tmp_path / "ray")}
+    assert local.keys() == ray.keys() and len(local) == 3
+    for cid, a in local.items():
+        b = ray[cid]
+        assert b.status == a.status == "ok", b.error
+        assert (b.returns, b.normalized, b.stochastic) == (a.returns, a.normalized,
+                                                           a.stochastic)
+        assert (b.config, b.definition, b.definition_sha) == (a.config, a.definition,
+                                                              a.definition_sha)
+        assert b.dataset == a.dataset and b.compute["grad_steps"] == a.compute["grad_steps"]
+
+
+# ------------------------------------------------------------------------------------------
+# 6. bad input, every verb
+
+
+BAD_INPUT = [
+    (["run", "--suite", "nope"], "unknown suite"),
+    (["run", "--suite", "smoke", "--profile", "huge"], "unknown profile"),
+    (["run", "--suite", "smoke", "--filter", "task=Ant-v4"], "matches none"),
+    (["run", "--suite", "smoke", "--filter", "colour=red"], "unknown filter key"),
+    (["run", "--suite", "smoke", "--filter", "garbage"], "needs key=value"),
+    (["run", "--suite", "smoke", "--jobs", "0"], "positive integer"),
+    (["run", "--suite", "smoke", "--jobs", "two"], "positive integer"),
+    (["run", "--suite", "smoke", "--executor", "slurm"], "invalid choice"),
+    (["run", "--suite", "smoke", "--results", "/proc/forbidden"], "not writable"),
+    (["run"], "--suite"),
+    (["run", "--suite", "smoke", "--bogus"], "unrecognized arguments"),
+    (["data", "build"], "needs a TASK"),
+    (["data", "build", "Nope-v0"], "unknown task"),
+    (["data", "build", "CartPole-v1", "--noise", "purple"], "unknown noise"),
+    (["data", "build", "CartPole-v1", "--eps", "1.5"], "eps must lie in [0, 1]"),
+    (["data", "build", "CartPole-v1", "--eps", "nan"], "eps must lie in [0, 1]"),
+    (["data", "build", "CartPole-v1", "--pairs", "0"], "positive integer"),
+    (["data", "build", "CartPole-v1", "--pairs", "-3"], "positive integer"),
+    (["data", "build", "CartPole-v1", "--seed", "-1"], "integer >= 0"),
+    (["data", "build", "CartPole-v1", "--envs", "0"], "positive integer"),
+    (["data", "build", "CartPole-v1", "--noise", "gaussian"], "continuous actions"),
+    (["data", "info", "noisyil/nothing-v0"], "no dataset"),
+    (["data", "info"], "needs a DATASET_ID"),
+    (["data", "frobnicate"], "invalid choice"),
+    (["data", "list", "extra"], "takes no argument"),
+    (["experts", "train", "Nope-v0"], "unknown task"),
+    (["experts", "train", "Hopper-v4", "--timesteps", "-5"], "positive integer"),
+    (["experts", "train", "Hopper-v4", "--timesteps", "0"], "positive integer"),
+    (["experts", "train", "Hopper-v4", "--resume"], "needs a checkpoint"),
+    (["experts", "train", "Hopper-v4", "--run", "../x"], "run name"),
+    (["experts", "train", "Hopper-v4", "a", "--run", "b"], "two run names"),
+    (["experts", "promote", "Hopper-v4"], "needs a RUN"),
+    (["experts", "promote", "Hopper-v4", "nope"], "no trained candidate"),
+    (["experts", "eval", "Hopper-v4", "--episodes", "0"], "positive integer"),
+    (["experts", "eval", "Nope-v0"], "unknown task"),
+    (["report", "/nonexistent/results"], "no results folder"),
+    (["report", "EMPTY"], "no result records"),
+    (["report", "EMPTY", "--format", "pdf"], "invalid choice"),
+    (["report", "EMPTY", "--acting", "greedy"], "invalid choice"),
+    (["list", "things"], "invalid choice"),
+    (["list"], "required"),
+    (["perf", "bcnd", "--pairs", "0"], "positive integer"),
+    (["perf", "data", "--task", "Nope-v0"], "unknown task"),
+    (["perf", "eval", "--episodes", "-1"], "positive integer"),
+    (["perf", "gpu"], "invalid choice"),
+    ([], "required"),
+    (["frobnicate"], "invalid choice"),
+]
+
+
+def test_bad_input_sweep_covers_every_verb():
+    verbs = {argv[0] for argv, _ in BAD_INPUT if argv}
+    assert verbs >= {"run", "data", "experts", "report", "list", "perf"}
+    assert len(BAD_INPUT) >= 30
+
+
+@pytest.fixture(scope="module")
+def sweep_folder(tmp_path_factory):
+    """A results folder with finished records, cwd for the sweep, and an empty folder."""
+    root = tmp_path_factory.mktemp("sweep")
+    runner.main(_args(results=str(root / "results")))
+    (root / "EMPTY" / "records").mkdir(parents=True)
+    return root
+
+
+@pytest.mark.parametrize("argv, needle", BAD_INPUT,
+                         ids=[" ".join(a) or "(nothing)" for a, _ in BAD_INPUT])
+def test_bad_input_is_one_line_and_changes_nothing(argv, needle, sweep_folder, monkeypatch,
+                                                   capsys):
+    from bench.datasets import store_path
+
+    monkeypatch.chdir(sweep_folder)
+    watched = (EXPERTS, sweep_folder, store_path())
+    before = _tree_digest(*watched)
+    capsys.readouterr()
+    assert cli.main(list(argv)) == 2
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0], err
+    assert "Traceback" not in err
+    assert _tree_digest(*watched) == before
+
+
+def test_a_bug_keeps_its_traceback(monkeypatch, capsys):
+    from bench import catalog
+
+    def broken(what):
+        raise TypeError("unsupported operand type(s) for +: 'int' and 'str'")
+
+    monkeypatch.setattr(catalog, "listing", broken)
+    assert cli.main(["list", "methods"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "TypeError: unsupported operand" in err
+    assert err.strip().splitlines()[-1].startswith("internal error (TypeError)")
+    assert "please report it" in err
+
+
+def test_version_names_package_and_commit(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.build_parser().parse_args(["--version"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("noisy-il-bench 0.1.0 (git ") and out.strip().endswith(")")
+    assert cli.main(["--version"]) == 0
