@@ -27,6 +27,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from bench.errors import InputError
 from bench.registry import Registry
 
 
@@ -120,7 +121,7 @@ class MethodConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
-            raise ValueError(f"unknown {cls.__name__} field(s) {sorted(unknown)}; "
+            raise InputError(f"unknown {cls.__name__} field(s) {sorted(unknown)}; "
                              f"known: {sorted(names)}")
         return cls(**d)
 

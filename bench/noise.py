@@ -13,6 +13,7 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 
+from bench.errors import InputError
 from bench.registry import Registry
 
 NOISE: Registry[type[NoiseModel]] = Registry("noise model")
@@ -38,13 +39,13 @@ class NoiseModel:
 
     def __post_init__(self) -> None:
         if not (0.0 <= float(self.eps) <= 1.0) or np.isnan(self.eps):
-            raise ValueError(f"eps must lie in [0, 1], got {self.eps}; pass e.g. --eps 0.3")
+            raise InputError(f"eps must lie in [0, 1], got {self.eps}; pass e.g. --eps 0.3")
         discrete = isinstance(self.action_space, gym.spaces.Discrete)
         if discrete and not self.supports_discrete:
-            raise ValueError(f"noise model {self.name!r} needs a Box action space; "
+            raise InputError(f"noise model {self.name!r} needs a Box action space; "
                              "use --noise uniform for discrete tasks")
         if not discrete and not self.supports_box:
-            raise ValueError(f"noise model {self.name!r} needs a Discrete action space")
+            raise InputError(f"noise model {self.name!r} needs a Discrete action space")
 
     def eps_at(self, obs: np.ndarray) -> float:
         """Probability of a non-optimal action in state ``obs`` (constant by default)."""
@@ -127,7 +128,7 @@ class RegionUniformNoise(UniformNoise):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 0.0 <= self.eps_outside <= 1.0:
-            raise ValueError(f"eps_outside must lie in [0, 1], got {self.eps_outside}")
+            raise InputError(f"eps_outside must lie in [0, 1], got {self.eps_outside}")
 
     def eps_at(self, obs: np.ndarray) -> float:
         return float(self.eps) if obs[self.dim] > self.threshold else float(self.eps_outside)
