@@ -111,6 +111,14 @@ def _jsonable(obj):
                                  else str(o)))
 
 
+def _episodes(task, ev) -> dict:
+    """Per-episode diagnostics of the deterministic run, and the stand-still reference."""
+    still = task.stand_still_return()
+    return {"lengths": list(ev.lengths), "x_distance": list(ev.x_distances),
+            "stand_still_return": still,
+            "stand_still_normalized": None if still is None else float(task.normalize(still))}
+
+
 def _normalized(task, returns) -> list[float]:
     return [float(x) for x in np.atleast_1d(task.normalize(np.array(returns)))]
 
@@ -160,7 +168,7 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
                 stochastic={"returns": list(sto.returns),
                             "normalized": _normalized(task, sto.returns),
                             "lengths": list(sto.lengths), "x_distance": list(sto.x_distances)},
-                episodes={"lengths": list(ev.lengths), "x_distance": list(ev.x_distances)},
+                episodes=_episodes(task, ev),
                 fit_info=_jsonable(fit.info),
                 compute={"wall_s": round(fit_wall + eval_wall, 3),
                          "fit_wall_s": round(fit_wall, 3), "eval_wall_s": round(eval_wall, 3),

@@ -53,7 +53,9 @@ class ResultRecord:
         stochastic: the same evaluation episodes with actions sampled from the learned
             policy: {"returns", "normalized"} (empty for methods without a stochastic policy).
         episodes: per-episode diagnostics on the deterministic run ("lengths" and, for the
-            locomotion tasks, "x_distance": metres travelled along x).
+            locomotion tasks, "x_distance": metres travelled along x), and the task's
+            stand-still reference ("stand_still_return", "stand_still_normalized": the alive
+            bonus alone over a full episode).
     """
 
     cell_id: str

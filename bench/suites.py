@@ -169,9 +169,9 @@ for _s in [
            Variant("gail", "GAIL"), Variant("dril", "DRIL"), Variant("bcnd", "BCND")),
           ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,),
           pooled=True),
-    Suite("quickstart", "README main job: Hopper, uniform noise, three eps, BC-Single / "
+    Suite("quickstart", "README main job: HalfCheetah, uniform noise, three eps, BC-Single / "
           "BC-Ensemble / BCND, N=20,000, quick profile",
-          BC_FAMILY, ("Hopper-v4",), eps=(0.1, 0.3, 0.5), n_pairs=(20_000,),
+          BC_FAMILY, ("HalfCheetah-v4",), eps=(0.1, 0.3, 0.5), n_pairs=(20_000,),
           default_profile="quick"),
     Suite("smoke", "end-to-end plumbing check used by the tests (about a minute)",
           BC_FAMILY, ("Hopper-v4",), eps=(0.2,), n_pairs=(1_000,),

@@ -81,6 +81,22 @@ class Task:
         space = self.spaces()[1]
         return None if isinstance(space, gym.spaces.Discrete) else np.asarray(space.high)
 
+    def stand_still_return(self) -> float | None:
+        """Return of a full episode spent standing still: the alive bonus alone.
+
+        Hopper, Walker2d and Ant pay 1 per step while healthy (1,000 over the time limit);
+        HalfCheetah pays none (0).  A learner that scores about this much may not move at
+        all, which the score alone cannot show.  None for the classic-control tasks.
+        """
+        if self.family != "mujoco":
+            return None
+        env = self.make_env()
+        try:
+            return float(getattr(env.unwrapped, "_healthy_reward", 0.0) or 0.0) * float(
+                env.spec.max_episode_steps)
+        finally:
+            env.close()
+
     def card(self) -> dict:
         """The expert's card (raises a one-line error naming the fix when it is missing)."""
         path = self.expert_dir / "card.json"

@@ -61,6 +61,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
             "score": sto if acting == "stochastic" else det,
             "score_deterministic": det, "score_stochastic": sto,
             "x_distance": float(np.mean(xs)) if xs else float("nan"),
+            "stand_still": _float((r.episodes or {}).get("stand_still_normalized")),
             "n_episodes": len(r.normalized),
             "given": ", ".join(r.given) if r.given else "",
             "dataset_id": ds.get("id"),
@@ -72,10 +73,24 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
         })
     columns = ["cell_id", "suite", "profile", "method", "label", "kind", "task", "noise", "eps",
                "n_pairs", "seed", "status", "score", "score_deterministic",
-               "score_stochastic", "x_distance", "n_episodes", "given", "dataset_id",
+               "score_stochastic", "x_distance", "stand_still", "n_episodes", "given", "dataset_id",
                "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "error_type",
                "error_message"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _nanmean(values: pd.Series) -> float:
+    arr = values.to_numpy(dtype=float)
+    return float(np.mean(arr[np.isfinite(arr)])) if np.isfinite(arr).any() else float("nan")
+
+
+def _spread(prefix: str, values: pd.Series) -> dict[str, float]:
+    """{prefix_mean, prefix_std} over the finite values (NaN when there are none)."""
+    arr = values.to_numpy(dtype=float)
+    arr = arr[np.isfinite(arr)]
+    if not len(arr):
+        return {f"{prefix}_mean": float("nan"), f"{prefix}_std": float("nan")}
+    return {f"{prefix}_mean": float(np.mean(arr)), f"{prefix}_std": float(np.std(arr, ddof=0))}
 
 
 def _float(value: object) -> float:
@@ -115,7 +130,8 @@ def aggregate(frame: pd.DataFrame) -> pd.DataFrame:
     """
     ok, _ = ok_cells(frame)
     columns = [*KEYS, "mean", "std", "n", "seeds", "min", "max", "given", "demonstrator_mean",
-               "demonstrator_std", "demonstrator_n", "paper_mean", "paper_std", "diff"]
+               "demonstrator_std", "demonstrator_n", "paper_mean", "paper_std", "diff",
+               "det_mean", "det_std", "sto_mean", "sto_std", "x_distance", "stand_still"]
     if ok.empty:
         return pd.DataFrame(columns=columns)
     rows = []
@@ -138,6 +154,8 @@ def aggregate(frame: pd.DataFrame) -> pd.DataFrame:
             "paper_mean": ref[0] if ref else float("nan"),
             "paper_std": ref[1] if ref else float("nan"),
             "diff": float(np.mean(scores)) - ref[0] if ref else float("nan"),
+            **_spread("det", g["score_deterministic"]), **_spread("sto", g["score_stochastic"]),
+            "x_distance": _nanmean(g["x_distance"]), "stand_still": _nanmean(g["stand_still"]),
         })
     return pd.DataFrame(rows, columns=columns)
 

@@ -106,6 +106,7 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
 def suite_tables(report: Report, suite: str) -> list[tables.Table]:
     """The tables of one suite, in report order (main, references, info, IQM, compute, failed)."""
     out = [tables.main_table(report.agg, suite),
+           tables.acting_table(report.agg, suite),
            tables.references_table(report.agg, suite),
            tables.information_table(report.agg, suite),
            tables.iqm_grid(report.iqm, suite),

@@ -240,6 +240,40 @@ def main_table(agg: pd.DataFrame, suite: str) -> Table:
     return settings_table(sub[sub["kind"] == "imitation"], suite, demonstrator=True)
 
 
+def acting_table(agg: pd.DataFrame, suite: str) -> Table | None:
+    """Per setting and label: the score under both acting protocols and the x distance.
+
+    Deterministic = the ensemble's mean action (argmax); stochastic = actions sampled from
+    the learned policy on the same seeded episodes.  For the locomotion tasks the mean x
+    distance per episode tells walking from standing, and the note gives each task's
+    stand-still score (the alive bonus alone over a full episode).  None when no record of
+    the suite carries a stochastic score (records made before both were kept).
+    """
+    sub = agg[agg["suite"] == suite]
+    if sub.empty or not sub["sto_mean"].notna().any():
+        return None
+    settings = ["task", *varying_settings(sub)]
+    keys = [*settings, "label"]
+    have = {_row_key(r, keys) for _, r in sub.iterrows()}
+    rows: dict[tuple[str, ...], dict[object, str]] = {
+        (*setting, label): {} for setting in _sorted_rows(sub, settings, suite)
+        for label in paper.label_order(set(sub["label"]), suite) if (*setting, label) in have}
+    for _, r in sub.iterrows():
+        rows[_row_key(r, keys)] = {
+            "deterministic": fmt_mean_std(r["det_mean"], r["det_std"]),
+            "stochastic": fmt_mean_std(r["sto_mean"], r["sto_std"]),
+            "x distance (m)": fmt_num(r["x_distance"], 1)}
+    still = sub.dropna(subset=["stand_still"]).drop_duplicates("task")
+    notes = ["deterministic = mean action (argmax); stochastic = actions sampled from the "
+             "learned policy, same seeded episodes; x distance = mean metres travelled along x "
+             "per episode (deterministic run)."]
+    if len(still):
+        notes.append("standing still (alive bonus alone, full episode) scores " + ", ".join(
+            f"{r['task']} {r['stand_still']:.3f}" for _, r in still.iterrows()) + ".")
+    return Table("Acting protocol: deterministic vs stochastic score, distance travelled",
+                 _frame(rows, keys, ["deterministic", "stochastic", "x distance (m)"]), notes)
+
+
 def references_table(agg: pd.DataFrame, suite: str) -> Table | None:
     """Results of reference / oracle methods (extra information), or None when there are none.
 
