@@ -1,1 +1,1 @@
-"""Methods behind the registry: one module per method family (see ``bench.methods``)."""
+"""Methods behind the registry: one module per method family (see ``bench.harness.methods``)."""

@@ -71,7 +71,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
-from bench.methods import MethodConfig, MethodInput
+from bench.harness.methods import MethodConfig, MethodInput
 
 HORIZONS = ("variable", "fixed")
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
@@ -410,7 +410,7 @@ def demo_transitions(data: MethodInput, rows: np.ndarray | None = None):
     """imitation ``Transitions`` of the demonstrations (``rows``: a subset of pairs)."""
     from imitation.data.types import Transitions
 
-    from bench.convert import transitions_from_arrays
+    from bench.data.convert import transitions_from_arrays
 
     if rows is None:
         return transitions_from_arrays(data.observations, data.actions, data.episode_starts,

@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from bcnd import BCND, BCNDConfig
-from bench.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
 # measured on one core of the development machine (bench perf bcnd); for estimates only
 MEMBER_SAMPLES_PER_S = 4.5e5

@@ -71,7 +71,7 @@ from baselines._interaction import (
     pair_features,
     run_adversarial,
 )
-from bench.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
 CLASSIFIER_STEPS_PAPER = 25_000  # the reference's iterations
 

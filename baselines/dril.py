@@ -50,7 +50,7 @@ from baselines._interaction import (
     schedule,
 )
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
-from bench.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
 ENSEMBLE_EPOCHS_PAPER = 100
 WARM_START_EPOCHS_PAPER = 100

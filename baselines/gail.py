@@ -20,7 +20,7 @@ from baselines._interaction import (
     demo_transitions,
     run_adversarial,
 )
-from bench.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
 
 @dataclass(frozen=True)

@@ -5,10 +5,10 @@ These are *references*, not the paper's imitation methods.  The offline-RL ones 
 environment rewards the imitation methods never see; d3rlpy's BC (``d3rlpy-bc``,
 ``discrete-bc``) never reads rewards and declares pairs only, so its records say so.  Each
 
-- builds a d3rlpy ``MDPDataset`` from the :class:`~bench.methods.MethodInput` arrays with the
-  action space given explicitly (:func:`bench.convert.arrays_to_mdp_dataset`; d3rlpy would
-  otherwise call a Box dataset whose actions happen to be integers, e.g. ``zero`` noise at
-  eps = 1, DISCRETE);
+- builds a d3rlpy ``MDPDataset`` from the :class:`~bench.harness.methods.MethodInput` arrays
+  with the action space given explicitly (:func:`bench.data.convert.arrays_to_mdp_dataset`;
+  d3rlpy would otherwise call a Box dataset whose actions happen to be integers, e.g.
+  ``zero`` noise at eps = 1, DISCRETE);
 - seeds d3rlpy (Python, NumPy and torch global generators: d3rlpy's minibatch sampler draws
   from NumPy's global generator) from ``data.seed`` right before building anything;
 - trains for ``grad_steps`` gradient steps (the profile's ``offline_steps``) with d3rlpy's
@@ -31,7 +31,14 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from bench.methods import FitResult, Info, Method, MethodConfig, MethodInput, register_method
+from bench.harness.methods import (
+    FitResult,
+    Info,
+    Method,
+    MethodConfig,
+    MethodInput,
+    register_method,
+)
 
 MAX_STEPS_PER_EPOCH = 10_000  # d3rlpy's default; it prints one log line per epoch
 
@@ -329,7 +336,7 @@ class _D3rlpyReference(Method):
         import d3rlpy
         from d3rlpy.logging import NoopAdapterFactory
 
-        from bench.convert import arrays_to_mdp_dataset
+        from bench.data.convert import arrays_to_mdp_dataset
 
         space = data.action_space
         self.check_action_space(space)

@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from baselines.bc import BCFamily, pairs_of
-from bench.methods import Info, MethodInput, register_method
+from bench.harness.methods import Info, MethodInput, register_method
 
 
 def clean_pairs(data: MethodInput) -> tuple[np.ndarray, np.ndarray]:

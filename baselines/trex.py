@@ -48,7 +48,7 @@ from baselines._interaction import (
     reward_venv,
     schedule,
 )
-from bench.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
 PAIRS_PAPER = 10_000
 STEPS_PAPER = 10_000

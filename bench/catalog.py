@@ -6,23 +6,23 @@ from __future__ import annotations
 def listing(what: str) -> list[str]:
     """Lines describing every registered method, suite, task, noise model or profile."""
     if what == "methods":
-        from bench.methods import load_methods
+        from bench.harness.methods import load_methods
 
         reg = load_methods()
         return [f"{n:<14} [{reg.spec(n).kind}] needs {','.join(sorted(reg.spec(n).needs))}: "
                 f"{reg.spec(n).description}" for n in reg]
     if what == "suites":
-        from bench.suites import SUITES
+        from bench.harness.suites import SUITES
 
         return [f"{n:<11} {SUITES.spec(n).description}" for n in SUITES]
     if what == "profiles":
-        from bench.suites import PROFILES
+        from bench.harness.suites import PROFILES
 
         return [f"{n:<6} {PROFILES.spec(n).description}" for n in PROFILES]
     if what == "tasks":
         import json
 
-        from bench.tasks import TASKS
+        from bench.data.tasks import TASKS
 
         lines = []
         for n in TASKS:
@@ -36,6 +36,6 @@ def listing(what: str) -> list[str]:
                 ref = "no expert yet"
             lines.append(f"{n:<15} {task.family:<8} {ref}")
         return lines
-    from bench.noise import NOISE
+    from bench.data.noise import NOISE
 
     return [f"{n:<15} {NOISE.spec(n).description}" for n in NOISE]

@@ -65,7 +65,7 @@ class _VersionAction(argparse.Action):
 
 
 def _version() -> str:
-    from bench.provenance import git_commit, project_version
+    from bench.core.provenance import git_commit, project_version
 
     return f"noisy-il-bench {project_version()} (git {git_commit() or 'unknown'})"
 
@@ -78,8 +78,8 @@ def _cmd_list(args: argparse.Namespace) -> None:
 
 
 def _cmd_experts(args: argparse.Namespace) -> None:
-    from bench import experts
-    from bench.tasks import get_task
+    from bench.data import experts
+    from bench.data.tasks import get_task
 
     task = get_task(args.task)
     if args.action == "train":
@@ -111,13 +111,13 @@ def _cmd_experts(args: argparse.Namespace) -> None:
 
 
 def _usage(message: str) -> Exception:
-    from bench.errors import InputError
+    from bench.core.errors import InputError
 
     return InputError(message)
 
 
 def _cmd_data(args: argparse.Namespace) -> None:
-    from bench import datasets
+    from bench.data import datasets
 
     if args.action == "list":
         rows = datasets.list_datasets()
@@ -146,31 +146,42 @@ def _cmd_data(args: argparse.Namespace) -> None:
 
 
 def _cmd_perf(args: argparse.Namespace) -> None:
-    from bench.tasks import get_task
+    from bench.data.tasks import get_task
 
     get_task(args.task)  # unknown task: one line, before any work
     if args.what == "bcnd":
-        from bench import perf_bcnd
+        from bench.perf import bcnd as perf_bcnd
 
         perf_bcnd.run(quick=args.quick)
     elif args.what == "data":
-        from bench import perf_data
+        from bench.perf import rates
 
-        perf_data.run(task=args.task, pairs=args.pairs)
+        rates.run(task=args.task, pairs=args.pairs)
     elif args.what == "eval":
-        from bench import perf_data
+        from bench.perf import rates
 
-        perf_data.run_eval(task=args.task, episodes=args.episodes)
+        rates.run_eval(task=args.task, episodes=args.episodes)
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
-    from bench import runner
+    from bench.harness import runner
 
-    runner.main(args)
+    results = runner.main(args)
+    if results is not None and not args.no_report:
+        write_suite_report(results)
+
+
+def write_suite_report(results) -> None:
+    """The Markdown report of a results folder, stale records left out (after a run)."""
+    import reports
+    from bench.harness.definition import stale_in_folder
+
+    path = reports.write_report(results, formats=("md",), stale=stale_in_folder(results))
+    print(f"report: {path}")
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
-    from bench.definition import stale_in_folder
+    from bench.harness.definition import stale_in_folder
     from reports import cli as report_cli
 
     args.stale = stale_in_folder(report_cli.resolve_results(args.results))
@@ -274,7 +285,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.run and args.run_opt and args.run != args.run_opt:
             return _fail(f"two run names given ({args.run!r} and --run {args.run_opt!r})")
         args.run = args.run or args.run_opt
-    from bench.errors import EXPECTED_ERRORS
+    from bench.core.errors import EXPECTED_ERRORS
 
     try:
         args.func(args)

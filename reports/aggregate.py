@@ -20,7 +20,7 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from bench.records import ResultRecord
+from bench.harness.records import ResultRecord
 from reports import paper
 
 #: The coordinates that define one setting (a table cell); seeds are aggregated over.

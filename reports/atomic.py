@@ -1,11 +1,11 @@
-"""Atomic report output through the project's one writer (:func:`bench.atomic.atomic_write`)."""
+"""Atomic report output through the project's one writer (:mod:`bench.core.atomic`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
-from bench.atomic import atomic_write, atomic_write_text
+from bench.core.atomic import atomic_write, atomic_write_text
 
 
 def write_text(path: Path, text: str) -> Path:

@@ -1,7 +1,7 @@
 """``bench report``: write the report of a results folder and print its path.
 
 Errors are raised as ``ValueError`` subclasses (:class:`~reports.report.ReportError`,
-:class:`bench.records.RecordError`) with one-line messages; ``bench.cli`` prints them.
+:class:`bench.harness.records.RecordError`) with one-line messages; ``bench.cli`` prints them.
 """
 
 from __future__ import annotations

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.errors import BenchError
-from bench.records import read_records
+from bench.core.errors import BenchError
+from bench.harness.records import read_records
 from reports import aggregate as agg_mod
 from reports import tables
 from reports.atomic import write_text
@@ -53,12 +53,12 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
                  acting: str = "deterministic") -> Report:
     """Read ``results_dir``'s records and aggregate them (no files written).
 
-    ``stale`` maps the cell ids of stale records (see :mod:`bench.definition`) to the reason;
-    they are left out of every table unless ``include_stale``.  ``acting`` picks the score
+    ``stale`` maps the cell ids of stale records (see :mod:`bench.harness.definition`) to the
+    reason; they are left out of every table unless ``include_stale``.  ``acting`` picks the score
     shown: ``deterministic`` (the record's score) or ``stochastic`` (sampled actions on the
     same episodes).
 
-    Raises :class:`bench.records.RecordError` for a missing folder or a damaged record and
+    Raises :class:`bench.harness.records.RecordError` for a missing folder or a damaged record and
     :class:`ReportError` when there is nothing finished to report.
     """
     results_dir = Path(results_dir)

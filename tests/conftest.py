@@ -22,13 +22,13 @@ def _isolated_store(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def cartpole_ds():
-    from bench.datasets import DatasetSpec, build
+    from bench.data.datasets import DatasetSpec, build
 
     return build(DatasetSpec("CartPole-v1", "uniform", 0.3, 3000, seed=0))
 
 
 @pytest.fixture(scope="session")
 def hopper_ds():
-    from bench.datasets import DatasetSpec, build
+    from bench.data.datasets import DatasetSpec, build
 
     return build(DatasetSpec("Hopper-v4", "uniform", 0.3, 1500, seed=0))

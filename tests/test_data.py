@@ -12,10 +12,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from bench import datasets as D
-from bench.convert import to_mdp_dataset, to_numpy, to_trajectories, to_transitions
-from bench.noise import NOISE, make_noise
-from bench.tasks import TASKS, get_task
+from bench.data import datasets as D
+from bench.data.convert import to_mdp_dataset, to_numpy, to_trajectories, to_transitions
+from bench.data.noise import NOISE, make_noise
+from bench.data.tasks import TASKS, get_task
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -233,7 +233,7 @@ def test_shipped_expert_card_has_references(name):
     refs = card["references"]
     assert card["evaluation"]["episodes"] >= 100
     assert refs["expert"]["mean"] > refs["random"]["mean"]
-    from bench.experts import file_sha256
+    from bench.data.experts import file_sha256
 
     for fname, digest in card["files"].items():  # the card describes the shipped weights
         assert file_sha256(task.expert_dir / fname) == digest
@@ -242,7 +242,7 @@ def test_shipped_expert_card_has_references(name):
 def test_patched_acrobot_matches_upstream_dynamics(monkeypatch):
     from gymnasium.envs.classic_control.acrobot import AcrobotEnv
 
-    from bench.acrobot import PatchedAcrobotEnv
+    from bench.data.acrobot import PatchedAcrobotEnv
 
     monkeypatch.setattr(np, "float_", np.float64, raising=False)  # let upstream run here
     ours, upstream = PatchedAcrobotEnv(), AcrobotEnv()
@@ -268,7 +268,7 @@ def test_data_list_and_info_cli(cartpole_ds):
 def test_expert_numpy_forward_matches_sb3(name):
     import torch
 
-    from bench.experts import load_expert
+    from bench.data.experts import load_expert
 
     expert = load_expert(get_task(name))
     obs = np.random.default_rng(0).normal(size=(7, expert.policy.observation_space.shape[0]))
@@ -283,7 +283,7 @@ def test_expert_numpy_forward_matches_sb3(name):
 
 
 def test_rollout_does_not_depend_on_vector_width():
-    from bench.evaluation import evaluate, random_act
+    from bench.data.evaluation import evaluate, random_act
 
     task = get_task("Acrobot-v1")
     _, space = task.spaces()

@@ -15,9 +15,10 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from bench import runner
-from bench.access import confidence_labels, episode_ranking, method_input
-from bench.methods import (
+from bench.core.registry import DuplicateNameError, Registry, UnknownNameError
+from bench.harness import runner
+from bench.harness.access import confidence_labels, episode_ranking, method_input
+from bench.harness.methods import (
     METHODS,
     FitResult,
     Info,
@@ -27,9 +28,8 @@ from bench.methods import (
     load_methods,
     register_method,
 )
-from bench.records import read_records
-from bench.registry import DuplicateNameError, Registry, UnknownNameError
-from bench.suites import PROFILES, SUITES, Suite, Variant
+from bench.harness.records import read_records
+from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -53,7 +53,7 @@ def test_registry_refuses_duplicates_and_names_known():
         reg.register("a", 2)
     with pytest.raises(UnknownNameError, match="known: a"):
         reg.spec("b")
-    reg.register("lazy", "bench.suites:PROFILES")
+    reg.register("lazy", "bench.harness.suites:PROFILES")
     assert reg.spec("lazy") is PROFILES
 
 
@@ -162,7 +162,7 @@ def test_methods_get_only_what_they_declare(spy_suite, tmp_path):
 
 
 def test_annotations_from_dataset(cartpole_ds):
-    from bench.datasets import TABLE1_EPS, DatasetSpec, build
+    from bench.data.datasets import TABLE1_EPS, DatasetSpec, build
 
     pooled = build(DatasetSpec("CartPole-v1", "uniform", n_pairs=40, seed=3,
                                eps_levels=TABLE1_EPS))
@@ -185,7 +185,9 @@ def test_annotations_from_dataset(cartpole_ds):
 
 def test_smoke_suite_end_to_end_and_resume(tmp_path):
     t0 = time.time()
-    runner.main(_args(results=str(tmp_path), no_report=False))
+    from bench.cli import write_suite_report
+
+    write_suite_report(runner.main(_args(results=str(tmp_path))))
     recs = read_records(tmp_path)
     assert len(recs) == 3 and all(r.status == "ok" for r in recs)
     assert {r.label for r in recs} == {"BC-Single", "BC-Ensemble", "BCND"}
@@ -196,7 +198,7 @@ def test_smoke_suite_end_to_end_and_resume(tmp_path):
     assert [s["iteration"] for s in stats] == [1, 2, 3, 4, 5]
     assert all(0 < s["ess"] <= 1 for s in stats)
     assert (tmp_path / "report").exists()
-    from bench.cellwork import rebuild_cell, rebuild_method
+    from bench.harness.jobs import rebuild_cell, rebuild_method
 
     rebuilt = rebuild_method(bcnd)
     assert rebuilt.config.to_dict() == bcnd.config and rebuilt.name == "bcnd"
@@ -230,7 +232,7 @@ def test_kill_minus_nine_then_resume(tmp_path):
 
 
 def test_failing_cell_is_recorded_and_suite_goes_on(tmp_path, monkeypatch):
-    from bench import cellwork
+    from bench.harness import jobs as cellwork
 
     real = cellwork.make_method
 
@@ -269,7 +271,7 @@ def test_run_bad_input(args, needle):
 
 
 def test_unregistered_method_refused(tmp_path):
-    from bench.errors import BenchError
+    from bench.core.errors import BenchError
 
     suite = Suite("test-missing", "names a method nobody registered",
                   (Variant("no-such-method", "Nobody"),), ("CartPole-v1",), eps=(0.1,),

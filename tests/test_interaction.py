@@ -19,11 +19,11 @@ from baselines import _interaction as ia
 from baselines.confidence import cu_risk, train_confidence_classifier
 from baselines.dril import DisagreementCost, DRILConfig, clipped_reward, fit_bootstrap_ensemble
 from baselines.trex import TREXConfig, fit_reward_ensemble, pair_accuracy, sample_pairs
-from bench import runner
-from bench.methods import METHODS, Info, MethodConfig, load_methods
-from bench.records import read_records
-from bench.suites import PROFILES, SUITES, Suite, Variant
-from bench.tasks import get_task
+from bench.data.tasks import get_task
+from bench.harness import runner
+from bench.harness.methods import METHODS, Info, MethodConfig, load_methods
+from bench.harness.records import read_records
+from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 
 NEEDS = {
     "gail": {Info.PAIRS, Info.ENV},
@@ -394,7 +394,7 @@ def test_dril_discrete_cost_is_variance_of_member_probabilities():
 @pytest.mark.parametrize("name", ["gail", "dril"])
 def test_fits_repeat_under_a_seed(name, cartpole_ds):
     """Same data, same seed: the same policy (env, torch and numpy draws are all seeded)."""
-    from bench.access import method_input
+    from bench.harness.access import method_input
 
     load_methods()
     cls = METHODS.spec(name)

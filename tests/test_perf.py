@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from bench import perf_bcnd
+from bench.perf import bcnd as perf_bcnd
 
 
 def test_perf_bcnd_quick_runs_and_reports(capsys):

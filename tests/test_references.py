@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench import runner
-from bench.access import method_input
-from bench.methods import METHODS, FitResult, Info, MethodInput, get_method, load_methods
-from bench.records import read_records
-from bench.suites import PROFILES, SUITES, Suite, Variant
+from bench.harness import runner
+from bench.harness.access import method_input
+from bench.harness.methods import METHODS, FitResult, Info, MethodInput, get_method, load_methods
+from bench.harness.records import read_records
+from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 
 REPO = Path(__file__).resolve().parent.parent
 FEW = (("grad_steps", 5),)  # d3rlpy steps per cell: plumbing, not learning
@@ -67,7 +67,7 @@ def _run_suite(suite: Suite, results: Path) -> dict[str, object]:
 
 def _dataset(task: str, noise: str, eps: float):
     """The (cached) dataset a smoke cell of the suites below trains on."""
-    from bench.datasets import DatasetSpec, build
+    from bench.data.datasets import DatasetSpec, build
 
     return build(DatasetSpec(task=task, noise=noise, eps=eps, n_pairs=N_PAIRS, seed=0))
 
@@ -205,7 +205,7 @@ def test_steps_per_epoch_never_drops_steps():
 def test_iql_reward_scale_with_one_episode():
     import gymnasium as gym
 
-    from bench.convert import arrays_to_mdp_dataset
+    from bench.data.convert import arrays_to_mdp_dataset
 
     space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
     n = 50

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from scipy.stats import trim_mean
 
-from bench.records import RecordError, ResultRecord, write_record
+from bench.harness.records import RecordError, ResultRecord, write_record
 from reports import aggregate, paper, tables, write_report
 from reports.cli import main as cli_main
 from reports.cli import resolve_results

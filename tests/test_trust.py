@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from bench import cli, runner
-from bench.errors import (
+from bench import cli
+from bench.core.errors import (
     DatasetError,
     ExpertError,
     LockError,
@@ -28,8 +28,9 @@ from bench.errors import (
     StaleRecordsError,
     StorageError,
 )
-from bench.records import read_record, read_records, write_record
-from bench.suites import PROFILES
+from bench.harness import runner
+from bench.harness.records import read_record, read_records, write_record
+from bench.harness.suites import PROFILES
 
 REPO = Path(__file__).resolve().parent.parent
 EXPERTS = REPO / "datasets" / "experts"
@@ -93,7 +94,7 @@ def test_changed_profile_or_default_makes_records_stale(tmp_path, smoke_profile,
     assert {r.cell_id: r.created for r in read_records(tmp_path)} == {
         k: r.created for k, r in first.items()}  # the refusal wrote nothing
 
-    from bench.definition import stale_in_folder
+    from bench.harness.definition import stale_in_folder
     from reports.report import ReportError, build_report
 
     assert len(stale_in_folder(tmp_path)) == 3
@@ -133,7 +134,7 @@ def test_stale_refusal_as_a_user_sees_it(tmp_path, smoke_profile, capsys):
 def test_legacy_and_other_dataset_records_are_stale(tmp_path):
     runner.main(_args(results=str(tmp_path)))
     rec = read_records(tmp_path)[0]
-    from bench.definition import stale_reason
+    from bench.harness.definition import stale_reason
 
     legacy = dataclasses.replace(rec, schema="noisyil.result/1", definition={})
     assert "before records carried" in stale_reason(legacy)
@@ -149,7 +150,7 @@ def test_legacy_and_other_dataset_records_are_stale(tmp_path):
 @pytest.fixture
 def experts_copy(tmp_path, monkeypatch):
     """A copy of the shipped experts that the test may train, promote and damage."""
-    from bench import tasks
+    from bench.data import tasks
 
     root = tmp_path / "experts"
     shutil.copytree(EXPERTS, root, ignore=shutil.ignore_patterns("_checkpoints", ".candidates"))
@@ -158,8 +159,8 @@ def experts_copy(tmp_path, monkeypatch):
 
 
 def test_train_writes_a_candidate_and_promote_swaps_the_expert(experts_copy):
-    from bench import experts
-    from bench.tasks import get_task
+    from bench.data import experts
+    from bench.data.tasks import get_task
 
     task = get_task("CartPole-v1")
     shipped = _tree_digest(task.expert_dir)
@@ -182,9 +183,9 @@ def test_train_writes_a_candidate_and_promote_swaps_the_expert(experts_copy):
 
 
 def test_promote_refuses_before_writing(experts_copy):
-    from bench import experts
-    from bench.errors import InputError
-    from bench.tasks import get_task
+    from bench.core.errors import InputError
+    from bench.data import experts
+    from bench.data.tasks import get_task
 
     task = get_task("CartPole-v1")
     before = _tree_digest(experts_copy)
@@ -200,9 +201,9 @@ def test_promote_refuses_before_writing(experts_copy):
 
 
 def test_tampered_expert_is_refused_by_data_and_harness(experts_copy, own_store, capsys):
-    from bench.cellwork import dataset_id
-    from bench.suites import SUITES
-    from bench.tasks import get_task
+    from bench.data.tasks import get_task
+    from bench.harness.jobs import dataset_id
+    from bench.harness.suites import SUITES
 
     task = get_task("Hopper-v4")
     with open(task.expert_dir / "policy.pt", "ab") as fh:
@@ -273,7 +274,7 @@ def test_kill_during_dataset_build_leaves_nothing_visible(own_store):
     rc = _killed_python("""
         import os, signal
         from pathlib import Path
-        from bench import datasets as D
+        from bench.data import datasets as D
         real = os.rename
         def rename(src, dst, *a, **k):
             if Path(dst).parent.name == D.NAMESPACE:  # the final move into the store
@@ -283,7 +284,7 @@ def test_kill_during_dataset_build_leaves_nothing_visible(own_store):
         D.build(D.DatasetSpec("CartPole-v1", "uniform", 0.3, 400, seed=11))
     """)
     assert rc == -signal.SIGKILL
-    from bench import datasets as D
+    from bench.data import datasets as D
 
     assert D.list_datasets() == []
     assert len(list(own_store.glob(f"{D.TMP_PREFIX}*"))) == 1  # the dead build's folder
@@ -295,7 +296,7 @@ def test_kill_during_dataset_build_leaves_nothing_visible(own_store):
 def test_kill_during_record_write_then_resume(tmp_path):
     rc = _killed_python(f"""
         import os, signal
-        from bench import atomic
+        from bench.core import atomic
         real = os.replace
         def replace(src, dst, *a, **k):
             if str(dst).endswith(".json") and "records" in str(dst):
@@ -340,7 +341,7 @@ def _enospc(*_a, **_k):
 def test_full_disk_while_writing_a_record(tmp_path, monkeypatch):
     runner.main(_args(results=str(tmp_path / "a")))
     rec = read_records(tmp_path / "a")[0]
-    from bench import atomic
+    from bench.core import atomic
 
     monkeypatch.setattr(atomic.os, "fsync", _enospc)
     with pytest.raises(StorageError, match="no space left on device"):
@@ -355,7 +356,7 @@ def test_full_disk_while_writing_a_record(tmp_path, monkeypatch):
 def test_full_disk_while_writing_a_dataset(own_store, monkeypatch):
     import minari
 
-    from bench import datasets as D
+    from bench.data import datasets as D
 
     monkeypatch.setattr(minari, "create_dataset_from_buffers", _enospc)
     with pytest.raises(StorageError, match="could not write dataset .*no space left"):
@@ -364,9 +365,9 @@ def test_full_disk_while_writing_a_dataset(own_store, monkeypatch):
 
 
 def test_dataset_that_no_longer_matches_its_checksum(own_store, tmp_path, capsys):
-    from bench import datasets as D
-    from bench.cellwork import dataset_spec
-    from bench.suites import SUITES
+    from bench.data import datasets as D
+    from bench.harness.jobs import dataset_spec
+    from bench.harness.suites import SUITES
 
     cell = SUITES.spec("smoke").cells(PROFILES.spec("smoke"))[0]
     ds = D.build(dataset_spec(cell))
@@ -477,7 +478,7 @@ def sweep_folder(tmp_path_factory):
                          ids=[" ".join(a) or "(nothing)" for a, _ in BAD_INPUT])
 def test_bad_input_is_one_line_and_changes_nothing(argv, needle, sweep_folder, monkeypatch,
                                                    capsys):
-    from bench.datasets import store_path
+    from bench.data.datasets import store_path
 
     monkeypatch.chdir(sweep_folder)
     watched = (EXPERTS, sweep_folder, store_path())

@@ -1,4 +1,4 @@
-"""Build a method's :class:`~bench.methods.MethodInput` from a dataset and its declaration.
+"""Build a method's :class:`~bench.harness.methods.MethodInput` from a dataset and its declaration.
 
 Annotations are derived from the dataset, as the paper's baselines use them (appendix A.3):
 confidence is 1 for pairs from eps = 0 demonstrations and 0 otherwise, revealed for a
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.datasets import NoisyDataset
-from bench.methods import Info, MethodInput
-from bench.tasks import get_task
+from bench.data.datasets import NoisyDataset
+from bench.data.tasks import get_task
+from bench.harness.methods import Info, MethodInput
 
 #: share of pairs whose confidence label is revealed (2IWIL / IC-GAIL; the references use ~20%)
 LABELLED_FRACTION = 0.2

@@ -2,7 +2,7 @@
 
 A reader sees the old file or the new one, never a torn one.  A failed write (a full disk,
 a permission problem, an interrupt) removes its temporary file and raises
-:class:`~bench.errors.StorageError` naming the path; a process killed mid-write leaves only a
+:class:`~bench.core.errors.StorageError` naming the path; a process killed mid-write leaves only a
 ``.<name>.<random>.tmp`` file, which no reader looks at and :func:`sweep_temp_files` removes.
 """
 
@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from bench.errors import StorageError
+from bench.core.errors import StorageError
 
 TMP_SUFFIX = ".tmp"
 

@@ -30,11 +30,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from bench.atomic import atomic_write_text
-from bench.errors import ExpertError, InputError, StorageError
-from bench.expert_configs import PPO_CONFIGS
-from bench.provenance import package_versions
-from bench.tasks import Task
+from bench.core.atomic import atomic_write_text
+from bench.core.errors import ExpertError, InputError, StorageError
+from bench.core.provenance import package_versions
+from bench.data.expert_configs import PPO_CONFIGS
+from bench.data.tasks import Task
 
 WEIGHT_FILES = ("policy.pt", "obs_rms.npz")
 #: what a promoted expert folder holds (whatever of these the candidate has)
@@ -215,7 +215,7 @@ def load_expert(task: Task) -> ExpertPolicy:
 
 def _export(model, venv, out_dir: Path) -> None:
     """Write the policy weights (and obs statistics) atomically into ``out_dir``."""
-    from bench.atomic import atomic_write
+    from bench.core.atomic import atomic_write
 
     atomic_write(out_dir / "policy.pt", lambda tmp: torch.save(model.policy.state_dict(), tmp))
     from stable_baselines3.common.vec_env import VecNormalize
@@ -236,7 +236,7 @@ def _checkpoint_return(task: Task, model, venv, episodes: int) -> float:
     """Stochastic return of the current policy on selection episodes (not evaluation ones)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from bench.evaluation import evaluate
+    from bench.data.evaluation import evaluate
 
     norm = isinstance(venv, VecNormalize)
     snapshot = ExpertPolicy(task, model.policy, venv.obs_rms.mean.copy() if norm else None,
@@ -274,7 +274,7 @@ def check_train_args(task: Task, *, seed: int, timesteps: int | None, run: str,
 def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
                  run: str | None = None, resume: bool = False,
                  checkpoint_every: int = 100_000, select_episodes: int = 10) -> Path:
-    """Train a PPO candidate for ``task`` with the settings of :mod:`bench.expert_configs`.
+    """Train a PPO candidate for ``task`` with the settings of :mod:`bench.data.expert_configs`.
 
     Everything goes to the candidate folder ``candidate_dir(task, run)`` (``run`` defaults to
     ``seed<seed>``); the shipped expert is never touched (promote with :func:`promote`).
@@ -366,7 +366,7 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
 def measure_card(task: Task, folder: Path, n_episodes: int = 100, base_seed: int = 0) -> dict:
     """The card of the expert in ``folder``: stochastic, deterministic and random returns on
     the harness's evaluation episodes, training metadata and the weight files' hashes."""
-    from bench.evaluation import evaluate, random_act
+    from bench.data.evaluation import evaluate, random_act
 
     if n_episodes <= 0:
         raise InputError(f"--episodes must be positive, got {n_episodes}; pass e.g. "
@@ -398,7 +398,7 @@ def measure_card(task: Task, folder: Path, n_episodes: int = 100, base_seed: int
         "versions": meta.get("versions", package_versions()),
         "files": {n: file_sha256(folder / n) for n in WEIGHT_FILES if (folder / n).exists()},
         "evaluation": {"episodes": n_episodes, "base_seed": base_seed,
-                       "protocol": "bench.evaluation.evaluate (seeded, stream 1)"},
+                       "protocol": "bench.data.evaluation.evaluate (seeded, stream 1)"},
         "returns": {
             "stochastic": {"mean": stoch.mean, "std": stoch.std},
             "deterministic": {"mean": det.mean, "std": det.std},

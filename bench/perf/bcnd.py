@@ -23,7 +23,7 @@ Reading of the issue's "20x imitation's per-member throughput": imitation trains
 so its per-member throughput is its samples/s; ours is member-samples/s (one sample through one
 member). That is the "ratio total" row. The "per member" row divides ours by K as well.
 
-Usage: ``python -m bench.perf_bcnd [--quick] [--device cpu|cuda]``. Ratios matter more than
+Usage: ``python -m bench.perf.bcnd [--quick] [--device cpu|cuda]``. Ratios matter more than
 absolute numbers on a shared machine.
 """
 

@@ -45,10 +45,17 @@ class Registry(Generic[T]):
         self._plugins_loaded: Callable[[], None] | None = None
 
     def register(self, name: str, obj: T | str) -> None:
-        """Add ``obj`` under ``name``; refuse a name that is already taken."""
+        """Add ``obj`` under ``name``; refuse a name that is already taken.
+
+        The one exception: a lazy ``"module:attr"`` entry is replaced by the very object it
+        names (importing the module registers it, as a decorator does).
+        """
         if name in self._entries:
-            raise DuplicateNameError(
-                f"{self.kind} {name!r} is already registered; pick another name")
+            lazy = self._entries[name]
+            named = f"{getattr(obj, '__module__', '')}:{getattr(obj, '__qualname__', '')}"
+            if not (isinstance(lazy, str) and not isinstance(obj, str) and lazy == named):
+                raise DuplicateNameError(
+                    f"{self.kind} {name!r} is already registered; pick another name")
         self._entries[name] = obj
 
     def unregister(self, name: str) -> None:

@@ -10,15 +10,15 @@ from __future__ import annotations
 import shutil
 import tempfile
 
-from bench.rollout import raw_step_rate
-from bench.tasks import get_task
+from bench.data.rollout import raw_step_rate
+from bench.data.tasks import get_task
 
 
 def run(task: str = "Hopper-v4", pairs: int = 50_000, n_envs: int = 16) -> dict:
     """Build ``pairs`` pairs into a throwaway store; print and return the two rates."""
     import os
 
-    from bench import datasets
+    from bench.data import datasets
 
     t = get_task(task)
     raw_before = raw_step_rate(t, steps=10_000)
@@ -54,9 +54,9 @@ def run_eval(task: str = "Hopper-v4", episodes: int = 32, n_envs: int = 16) -> d
     import numpy as np
 
     from bcnd import BCND, BCNDConfig
-    from bench.evaluation import evaluate, policy_act
-    from bench.experts import load_expert
-    from bench.rollout import rollout
+    from bench.data.evaluation import evaluate, policy_act
+    from bench.data.experts import load_expert
+    from bench.data.rollout import rollout
 
     t = get_task(task)
     expert = load_expert(t)

@@ -1,13 +1,13 @@
 """The expert table (returns reached vs rl-baselines3-zoo's published PPO returns).
 
-``python -m bench.expert_table`` prints a Markdown table from the shipped cards.
+``python -m bench.data.expert_table`` prints a Markdown table from the shipped cards.
 """
 
 from __future__ import annotations
 
 import json
 
-from bench.tasks import TASKS
+from bench.data.tasks import TASKS
 
 # rl-baselines3-zoo PPO, 1M steps (MuJoCo numbers are its -v3 entries)
 RL_ZOO_PPO = {"Hopper-v4": 2410, "HalfCheetah-v4": 5819, "Walker2d-v4": 3479, "Ant-v4": 1327,

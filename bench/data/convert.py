@@ -1,4 +1,4 @@
-"""Converters from a :class:`bench.datasets.NoisyDataset` to the field's data types.
+"""Converters from a :class:`bench.data.datasets.NoisyDataset` to the field's data types.
 
 - :func:`to_numpy`: observations, actions and episode boundaries (what BC-style methods see);
 - :func:`to_trajectories` / :func:`to_transitions`: ``imitation`` types for its trainers
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from bench.datasets import NoisyDataset
+from bench.data.datasets import NoisyDataset
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def trajectories_from_arrays(observations: np.ndarray, actions: np.ndarray,
                              rewards: np.ndarray | None = None) -> list:
     """One ``imitation`` Trajectory per episode from flat per-pair arrays.
 
-    A :class:`~bench.methods.MethodInput` carries exactly these arrays, so methods convert
+    A :class:`~bench.harness.methods.MethodInput` carries exactly these arrays, so methods convert
     from what they were given rather than from a dataset.  ``episode_starts`` are the indices
     of each episode's first pair; an episode's observations are its pairs' observations plus
     the last pair's next observation.  ``terminal`` is True only for episodes that ended by

@@ -16,16 +16,16 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from bench.access import method_input
-from bench.datasets import DatasetSpec, NoisyDataset, build, load, table1_spec
-from bench.errors import InputError
-from bench.evaluation import EVAL_BASE_SEED, evaluate, policy_act
-from bench.experts import verified_expert_hash
-from bench.methods import Method, get_method
-from bench.provenance import package_versions
-from bench.records import ResultRecord
-from bench.suites import PROFILES, Cell, Profile
-from bench.tasks import get_task
+from bench.core.errors import InputError
+from bench.core.provenance import package_versions
+from bench.data.datasets import DatasetSpec, NoisyDataset, build, load, table1_spec
+from bench.data.evaluation import EVAL_BASE_SEED, evaluate, policy_act
+from bench.data.experts import verified_expert_hash
+from bench.data.tasks import get_task
+from bench.harness.access import method_input
+from bench.harness.methods import Method, get_method
+from bench.harness.records import ResultRecord
+from bench.harness.suites import PROFILES, Cell, Profile
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ def rebuild_method(record: ResultRecord) -> Method:
 
 def rebuild_cell(record: ResultRecord) -> Cell:
     """The cell of a stored record (rerunning it reproduces the record's dataset and fit)."""
-    from bench.suites import SUITES
+    from bench.harness.suites import SUITES
 
     suite = SUITES.spec(record.suite)
     for cell in suite.cells(PROFILES.spec(record.profile)):
@@ -83,7 +83,7 @@ def _demonstrator(ds: NoisyDataset) -> dict:
 
 def _record(cell: Cell, job: Job, method: Method | None, status: str, **fields) -> ResultRecord:
     if status == "ok":
-        from bench.definition import cell_definition, definition_sha
+        from bench.harness.definition import cell_definition, definition_sha
 
         definition = cell_definition(cell, PROFILES.spec(cell.profile))
         fields.update(definition=definition, definition_sha=definition_sha(definition))

@@ -29,13 +29,13 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bench.atomic import atomic_write_text
-from bench.errors import DatasetError, InputError, StorageError
-from bench.experts import ExpertPolicy, load_expert
-from bench.noise import NOISE, NoiseModel, make_noise
-from bench.provenance import package_versions
-from bench.rollout import Episode, rollout
-from bench.tasks import REPO_ROOT, get_task
+from bench.core.atomic import atomic_write_text
+from bench.core.errors import DatasetError, InputError, StorageError
+from bench.core.provenance import package_versions
+from bench.data.experts import ExpertPolicy, load_expert
+from bench.data.noise import NOISE, NoiseModel, make_noise
+from bench.data.rollout import Episode, rollout
+from bench.data.tasks import REPO_ROOT, get_task
 
 NAMESPACE = "noisyil"
 SIDECAR = "noisyil.json"
@@ -202,7 +202,7 @@ def _flat_arrays(episodes: list[Episode], eps_per_episode: list[float],
 
 
 def noisy_step_fn(expert: ExpertPolicy, noise: NoiseModel):
-    """Step function for :func:`bench.rollout.rollout`: sampled expert action, then noise."""
+    """Step function for :func:`bench.data.rollout.rollout`: sampled expert action, then noise."""
 
     def step(obs: np.ndarray, rngs: list[np.random.Generator]):
         expert_actions = expert.sample(obs, rngs)

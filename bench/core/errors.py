@@ -3,13 +3,13 @@
 Every expected failure (a bad argument, an unknown name, a missing or damaged file, a busy
 results folder) raises a :class:`BenchError` subclass whose message already names the fix;
 ``bench`` prints it as one ``error:`` line and exits with 2.  Anything else is a bug: it keeps
-its traceback.  This module imports nothing heavy, so ``from bench.errors import BenchError``
+its traceback.  This module imports nothing heavy, so ``from bench.core.errors import BenchError``
 is cheap.
 """
 
 from __future__ import annotations
 
-from bench.registry import DuplicateNameError, UnknownNameError
+from bench.core.registry import DuplicateNameError, UnknownNameError
 
 
 class BenchError(RuntimeError):

@@ -3,10 +3,10 @@
 Resume is by construction: a cell's record is ``records/<cell_id>.json``, written atomically
 when the cell ends, so a rerun after Ctrl-C or ``kill -9`` finds exactly the finished cells
 and recomputes only the others (failed cells are retried).  A finished record counts only
-while it is the same experiment as the cell today (:mod:`bench.definition`): a record made
+while it is the same experiment as the cell today (:mod:`bench.harness.definition`): a record made
 under another config, budget, dataset or evaluation protocol is *stale*, and the run refuses
 to mix it in unless ``--rerun-stale`` replaces it.  One run holds a folder at a time
-(:mod:`bench.locks`).
+(:mod:`bench.harness.locks`).
 """
 
 from __future__ import annotations
@@ -18,15 +18,15 @@ import sys
 import time
 from pathlib import Path
 
-from bench.atomic import sweep_temp_files
-from bench.cellwork import Job, ensure_datasets
-from bench.definition import cell_definition, stale_reason
-from bench.errors import BenchError, InputError, StaleRecordsError
-from bench.locks import ResultsLock
-from bench.methods import load_methods
-from bench.provenance import git_commit
-from bench.records import ResultRecord, read_record, write_record
-from bench.suites import PROFILES, SUITES, Cell, Profile
+from bench.core.atomic import sweep_temp_files
+from bench.core.errors import BenchError, InputError, StaleRecordsError
+from bench.core.provenance import git_commit
+from bench.harness.definition import cell_definition, stale_reason
+from bench.harness.jobs import Job, ensure_datasets
+from bench.harness.locks import ResultsLock
+from bench.harness.methods import load_methods
+from bench.harness.records import ResultRecord, read_record, write_record
+from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
 FILTER_KEYS = ("method", "label", "task", "noise", "eps", "n_pairs", "seed")
 
@@ -164,8 +164,11 @@ def split_done(cells: list[Cell], profile: Profile, stored: dict[str, ResultReco
     return done, pending, stale
 
 
-def main(args: argparse.Namespace) -> None:
-    """Entry of ``bench run`` (arguments as built by :func:`bench.cli.build_parser`)."""
+def main(args: argparse.Namespace) -> Path | None:
+    """Entry of ``bench run`` (arguments as built by :func:`bench.cli.build_parser`).
+
+    Returns the results folder (None for a dry run); the command line writes the report.
+    """
     profile, cells = resolve(args.suite, args.profile, args.filter)
     methods = load_methods()
     missing = sorted({c.method for c in cells if c.method not in methods})
@@ -180,7 +183,7 @@ def main(args: argparse.Namespace) -> None:
         print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
               f"({est['train_hours']:.2f} h training, {est['eval_env_steps']:.3g} evaluation env "
               "steps); rates measured on the development machine")
-        return
+        return None
     if missing:
         raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "
                          f"with --filter, e.g. --filter method=bcnd (see `bench list methods`)")
@@ -207,12 +210,7 @@ def main(args: argparse.Namespace) -> None:
               flush=True)
         if pending:
             _run_pending(args, profile, pending, records_dir)
-    if not args.no_report:
-        import reports
-        from bench.definition import stale_in_folder
-
-        path = reports.write_report(results, formats=("md",), stale=stale_in_folder(results))
-        print(f"report: {path}")
+    return results
 
 
 def _run_pending(args, profile: Profile, pending: list[Cell], records_dir: Path) -> None:
@@ -223,11 +221,11 @@ def _run_pending(args, profile: Profile, pending: list[Cell], records_dir: Path)
     print(f"datasets ready: {len(built)} ({time.time() - t0:.0f} s)", flush=True)
     jobs = group_jobs(pending)
     if args.executor == "ray":
-        from bench.executors import RayExecutor
+        from bench.harness.executors import RayExecutor
 
         executor = RayExecutor(jobs=args.jobs, address=args.ray_address)
     else:
-        from bench.executors import LocalExecutor
+        from bench.harness.executors import LocalExecutor
 
         executor = LocalExecutor(jobs=args.jobs)
     failures = []

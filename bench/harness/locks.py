@@ -14,7 +14,7 @@ import socket
 import time
 from pathlib import Path
 
-from bench.errors import LockError
+from bench.core.errors import LockError
 
 LOCK_NAME = ".lock"
 

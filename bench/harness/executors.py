@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
-from bench.cellwork import Job, dataset_id, run_job
-from bench.errors import InputError
-from bench.records import ResultRecord
+from bench.core.errors import InputError
+from bench.harness.jobs import Job, dataset_id, run_job
+from bench.harness.records import ResultRecord
 
 
 class LocalExecutor:
@@ -58,7 +58,7 @@ class RayExecutor:
                 ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
 
     def run(self, jobs: list[Job]) -> Iterator[list[ResultRecord]]:
-        from bench.datasets import load
+        from bench.data.datasets import load
 
         ray = self.ray
         refs: dict[str, object] = {}

@@ -22,17 +22,18 @@ import dataclasses
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from enum import StrEnum
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
 
-from bench.errors import InputError
-from bench.registry import Registry
+from bench.core.errors import InputError
+from bench.core.registry import Registry
 
 
-class Info:
-    """Names of the information a method can declare."""
+class Info(StrEnum):
+    """Names of the information a method can declare (plain strings compare equal)."""
 
     PAIRS = "pairs"  # observations, actions, episode boundaries
     REWARDS = "rewards"  # true environment rewards (offline-RL references)
@@ -42,7 +43,8 @@ class Info:
     NOISE_FLAGS = "noise_flags"  # oracle: which actions the non-optimal policy produced
     NOISE_LEVEL = "noise_level"  # oracle: the eps of every pair
 
-    ALL = frozenset({PAIRS, REWARDS, CONFIDENCE, RANKING, ENV, NOISE_FLAGS, NOISE_LEVEL})
+
+ALL_INFO: frozenset[str] = frozenset(Info)
 
 
 class InformationNotGranted(AttributeError):
@@ -100,11 +102,21 @@ class MethodInput:
         return self._get(Info.ENV, "make_env")()
 
 
+@runtime_checkable
+class Policy(Protocol):
+    """What a fitted method hands the harness: batched actions, mean or sampled."""
+
+    def act(self, obs: Any, deterministic: bool = True,
+            rng: np.random.Generator | None = None) -> np.ndarray:
+        """Actions for a batch of observations (n, obs_dim); ``rng`` drives sampling."""
+        ...
+
+
 @dataclass
 class FitResult:
     """A trained policy and the compute it took."""
 
-    policy: Any  # has act(obs, deterministic=..., rng=...)
+    policy: Policy
     grad_steps: int = 0
     env_steps: int = 0
     info: dict[str, Any] = field(default_factory=dict)
@@ -176,38 +188,54 @@ def register_method(cls: type[Method]) -> type[Method]:
     """Class decorator: validate the declaration and register ``cls`` under ``cls.name``."""
     if not cls.name:
         raise ValueError(f"{cls.__name__} needs a `name`")
-    bad = set(cls.needs) - Info.ALL
+    bad = set(cls.needs) - ALL_INFO
     if bad:
         raise ValueError(f"{cls.__name__} declares unknown information {sorted(bad)}; "
-                         f"known: {sorted(Info.ALL)}")
+                         f"known: {sorted(ALL_INFO)}")
     if cls.kind not in ("imitation", "reference", "oracle"):
         raise ValueError(f"{cls.__name__}.kind must be imitation, reference or oracle")
     METHODS.register(cls.name, cls)
     return cls
 
 
-_loaded = False
+#: The built-in methods, by name, as lazy ``"module:attr"`` entries (gymnasium-style): nothing
+#: is imported until a method is asked for, so ``import bench`` loads no method code.  A
+#: method added to ``baselines/`` gets its line here (``tests/test_layout.py`` checks that
+#: every registered class is listed); other packages use the ``noisyil.methods`` entry points.
+BUILTIN_METHODS: dict[str, str] = {
+    "bc-single": "baselines.bc:BCSingle",
+    "bc-ensemble": "baselines.bc:BCEnsemble",
+    "bcnd": "baselines.bc:BCNDMethod",
+    "bc-clean": "baselines.oracle:BCClean",
+    "gail": "baselines.gail:GAILMethod",
+    "dril": "baselines.dril:DRIL",
+    "2iwil": "baselines.confidence:TwoIWIL",
+    "ic-gail": "baselines.confidence:ICGAIL",
+    "t-rex": "baselines.trex:TREX",
+    "td3bc": "baselines.offline_rl:TD3PlusBC",
+    "iql": "baselines.offline_rl:IQL",
+    "cql": "baselines.offline_rl:CQL",
+    "d3rlpy-bc": "baselines.offline_rl:D3rlpyBC",
+    "discrete-bc": "baselines.offline_rl:DiscreteBC",
+    "discrete-cql": "baselines.offline_rl:DiscreteCQL",
+}
+for _name, _target in BUILTIN_METHODS.items():
+    METHODS.register(_name, _target)
+
+_plugins_loaded = False
 
 
 def load_methods() -> Registry[type[Method]]:
-    """Import every ``baselines`` module and third-party entry point once; return the registry.
+    """The method registry, with third-party ``noisyil.methods`` entry points loaded once.
 
-    A new method is therefore one module in ``baselines/`` with one ``@register_method``
-    (modules whose name starts with ``_`` hold shared parts and register nothing).
+    An entry point names a :class:`Method` subclass or a ``register()`` function.
     """
-    global _loaded
-    if _loaded:
+    global _plugins_loaded
+    if _plugins_loaded:
         return METHODS
-    _loaded = True
-    import importlib
-    import pkgutil
+    _plugins_loaded = True
     from importlib.metadata import entry_points
 
-    import baselines
-
-    for info in sorted(pkgutil.iter_modules(baselines.__path__), key=lambda m: m.name):
-        if not info.name.startswith("_"):
-            importlib.import_module(f"baselines.{info.name}")
     for ep in entry_points(group="noisyil.methods"):
         obj = ep.load()
         if isinstance(obj, type) and issubclass(obj, Method) and obj.name not in METHODS:
@@ -215,6 +243,18 @@ def load_methods() -> Registry[type[Method]]:
         elif callable(obj) and not isinstance(obj, type):
             obj()  # a register() function
     return METHODS
+
+
+def import_plugins(modules: list[str]) -> None:
+    """Import user modules that register methods (a file suite's ``plugins``)."""
+    import importlib
+
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise InputError(f"cannot import plugin module {name!r} ({exc}); put it on "
+                             "PYTHONPATH or install it") from None
 
 
 def get_method(name: str) -> type[Method]:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bench.tasks import Task
+from bench.data.tasks import Task
 
 # (observations of the active episodes, their generators) -> (actions, noise flags)
 StepFn = Callable[[np.ndarray, list[np.random.Generator]], tuple[np.ndarray, np.ndarray]]

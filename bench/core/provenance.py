@@ -6,7 +6,7 @@ import subprocess
 from functools import lru_cache
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 #: packages whose behaviour a stored artefact (expert, dataset, record) depends on
 TRACKED_PACKAGES = ("gymnasium", "mujoco", "stable-baselines3", "torch", "numpy", "imitation",

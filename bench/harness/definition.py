@@ -5,7 +5,7 @@ its *definition* is everything that decides the number it produces under today's
 
 * the method's resolved config (defaults, the profile's budgets, the variant's overrides),
 * the budget handed to it besides its config (env steps, the labelled fraction),
-* the evaluation protocol (:data:`bench.evaluation.PROTOCOL`) and episode count,
+* the evaluation protocol (:data:`bench.data.evaluation.PROTOCOL`) and episode count,
 * the dataset id (spec plus the expert's hash) and the normalisation references of the card.
 
 A record is reused only while its definition equals the cell's current one and its dataset
@@ -20,8 +20,8 @@ import hashlib
 import json
 from typing import Any
 
-from bench.records import ResultRecord
-from bench.suites import PROFILES, Cell, Profile
+from bench.harness.records import ResultRecord
+from bench.harness.suites import PROFILES, Cell, Profile
 
 
 def _plain(obj: Any) -> Any:
@@ -31,11 +31,11 @@ def _plain(obj: Any) -> Any:
 
 def cell_definition(cell: Cell, profile: Profile) -> dict[str, Any]:
     """The current definition of ``cell`` under ``profile`` (cheap: builds no data)."""
-    from bench.access import LABELLED_FRACTION
-    from bench.cellwork import dataset_id, make_method
-    from bench.evaluation import PROTOCOL
-    from bench.methods import Info
-    from bench.tasks import get_task
+    from bench.data.evaluation import PROTOCOL
+    from bench.data.tasks import get_task
+    from bench.harness.access import LABELLED_FRACTION
+    from bench.harness.jobs import dataset_id, make_method
+    from bench.harness.methods import Info
 
     method = make_method(cell, profile)
     given: dict[str, Any] = {}
@@ -87,7 +87,7 @@ def _frozen(value: Any) -> Any:
 
 def stored_checksum(ds_id: str) -> str | None:
     """The checksum in the store's sidecar of ``ds_id``, or None when it is not stored."""
-    from bench.datasets import SIDECAR, dataset_dir
+    from bench.data.datasets import SIDECAR, dataset_dir
 
     path = dataset_dir(ds_id) / SIDECAR
     try:
@@ -134,8 +134,8 @@ def stale_records(records: list[ResultRecord]) -> dict[str, str]:
 
 def stale_in_folder(results_dir) -> dict[str, str]:
     """:func:`stale_records` of a results folder ({} when it holds no readable records)."""
-    from bench.errors import RecordError
-    from bench.records import read_records
+    from bench.core.errors import RecordError
+    from bench.harness.records import read_records
 
     try:
         return stale_records(read_records(results_dir))

@@ -13,8 +13,8 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 
-from bench.errors import InputError
-from bench.registry import Registry
+from bench.core.errors import InputError
+from bench.core.registry import Registry
 
 NOISE: Registry[type[NoiseModel]] = Registry("noise model")
 

@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bench.atomic import atomic_write_text
-from bench.errors import RecordError
+from bench.core.atomic import atomic_write_text
+from bench.core.errors import RecordError
 
 SCHEMA = "noisyil.result/2"
 #: records written before cells carried their definition; read, but always stale
@@ -47,7 +47,7 @@ class ResultRecord:
             statistics for BCND, classifier risk, thresholds, ...).
         definition: what defines the experiment behind the number (resolved config, the
             budget the method was given, dataset id, evaluation protocol, normalisation
-            references; see :mod:`bench.definition`); a record is reused only while its
+            references; see :mod:`bench.harness.definition`); a record is reused only while its
             cell's current definition is the same.
         definition_sha: SHA-256 of ``definition`` in canonical JSON.
         stochastic: the same evaluation episodes with actions sampled from the learned

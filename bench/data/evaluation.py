@@ -1,7 +1,7 @@
 """Seeded evaluation: episodes on a vector of environments with batched policy inference.
 
 Every evaluation (methods, the expert's and the random policy's reference returns) uses the
-same episodes: episode ``i`` resets with :func:`bench.rollout.episode_seed` ``(base, i, 1)``,
+same episodes: episode ``i`` resets with :func:`bench.data.rollout.episode_seed` ``(base, i, 1)``,
 so reference returns and method scores are measured under one protocol.
 """
 
@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from bench.errors import InputError
-from bench.rollout import rollout
-from bench.tasks import Task
+from bench.core.errors import InputError
+from bench.data.rollout import rollout
+from bench.data.tasks import Task
 
 EVAL_STREAM = 1
 EVAL_BASE_SEED = 0  # every cell is evaluated on the same episodes as the reference returns

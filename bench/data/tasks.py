@@ -15,17 +15,17 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bench import acrobot
-from bench.errors import ExpertError
-from bench.registry import Registry
+from bench.core.errors import ExpertError
+from bench.core.provenance import REPO_ROOT
+from bench.core.registry import Registry
+from bench.data import acrobot
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
 EXPERTS_DIR = Path(os.environ.get("NOISYIL_EXPERTS", REPO_ROOT / "datasets" / "experts"))
 
 if acrobot.ENV_ID not in gym.registry:
     gym.register(
         id=acrobot.ENV_ID,
-        entry_point="bench.acrobot:PatchedAcrobotEnv",
+        entry_point="bench.data.acrobot:PatchedAcrobotEnv",
         max_episode_steps=500,
         reward_threshold=-100.0,
     )

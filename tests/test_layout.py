@@ -1,0 +1,121 @@
+"""The layering of the code, checked from its import graph (every import, module-level or not).
+
+Layers, lowest first: ``bench.core`` < ``bench.data`` < ``bench.harness`` < ``bench.perf``;
+``bcnd`` stands alone; ``baselines`` build on the harness; ``reports`` read records only; the
+command line (``bench.cli``, ``bench.catalog``) is the one place that composes them all.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGES = ("bench", "bcnd", "baselines", "reports")
+
+#: layer -> the module prefixes it may import from (itself included)
+ALLOWED: dict[str, tuple[str, ...]] = {
+    "bcnd": ("bcnd",),
+    "bench.core": ("bench.core",),
+    "bench.data": ("bench.core", "bench.data"),
+    "bench.harness": ("bench.core", "bench.data", "bench.harness"),
+    "bench.perf": ("bench.core", "bench.data", "bench.harness", "bench.perf", "bcnd"),
+    "baselines": ("bench.core", "bench.data", "bench.harness", "bcnd", "baselines"),
+    "reports": ("bench.core", "bench.harness.records", "reports"),
+    "bench.cli": PACKAGES,
+    "bench.catalog": ("bench.core", "bench.data", "bench.harness"),
+    "bench": ("bench.core",),  # bench/__init__.py
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(REPO).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _layer(module: str) -> str:
+    best = max((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len)
+    return best
+
+
+def project_imports() -> list[tuple[str, str, int]]:
+    """(importing module, imported project module, line) for every import in the packages."""
+    out = []
+    for pkg in PACKAGES:
+        for path in sorted((REPO / pkg).rglob("*.py")):
+            me = _module_name(path)
+            for node in ast.walk(ast.parse(path.read_text())):
+                targets: list[str] = []
+                if isinstance(node, ast.Import):
+                    targets = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    targets = [node.module]
+                    if node.module in PACKAGES or node.module.count(".") == 1:
+                        targets += [f"{node.module}.{a.name}" for a in node.names]
+                for t in targets:
+                    if t.split(".")[0] in PACKAGES:
+                        out.append((me, t, node.lineno))
+    return out
+
+
+def _is_module(name: str) -> bool:
+    rel = Path(*name.split("."))
+    return (REPO / rel.with_suffix(".py")).exists() or (REPO / rel / "__init__.py").exists()
+
+
+def test_no_import_runs_against_the_layers():
+    bad = []
+    for me, target, line in project_imports():
+        if not _is_module(target):
+            continue  # `from bench.core.errors import BenchError`: the module is what counts
+        allowed = ALLOWED[_layer(me)]
+        if not any(target == a or target.startswith(a + ".") for a in allowed):
+            bad.append(f"{me}:{line} imports {target}")
+    assert not bad, "imports against the layers:\n" + "\n".join(bad)
+
+
+def test_the_rules_see_every_module():
+    names = {_module_name(p) for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")}
+    assert {"bench.core.errors", "bench.data.datasets", "bench.harness.runner",
+            "bench.perf.bcnd", "reports.report", "baselines.bc", "bcnd.trainer"} <= names
+    assert all(_layer(n) for n in names)
+    flat = sorted(p.name for p in (REPO / "bench").glob("*.py"))
+    assert flat == ["__init__.py", "catalog.py", "cli.py"]  # everything else lives in a layer
+
+
+@pytest.mark.parametrize("statement, forbidden", [
+    ("import bench", ("baselines", "reports", "torch")),
+    ("from bench.core.errors import BenchError", ("torch", "gymnasium", "baselines")),
+    ("import bench.harness.runner", ("baselines", "reports")),
+    ("import reports", ("baselines", "bench.harness.runner")),
+])
+def test_imports_stay_light(statement, forbidden):
+    code = (f"import sys; {statement}; "
+            f"print(sorted({{m.split('.')[0] if m.split('.')[0] != 'bench' else m "
+            f"for m in sys.modules}}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=REPO, timeout=120)
+    assert out.returncode == 0, out.stderr
+    loaded = set(ast.literal_eval(out.stdout.strip().splitlines()[-1]))
+    assert not loaded & set(forbidden), f"{statement} loaded {sorted(loaded & set(forbidden))}"
+
+
+def test_every_registered_baseline_is_listed():
+    from bench.harness.methods import BUILTIN_METHODS, load_methods
+
+    declared = {}
+    for path in sorted((REPO / "baselines").glob("*.py")):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.ClassDef) and any(
+                    getattr(d, "id", None) == "register_method" for d in node.decorator_list):
+                name = next(st.value.value for st in node.body if isinstance(st, ast.Assign)
+                            and getattr(st.targets[0], "id", None) == "name")
+                declared[name] = f"baselines.{path.stem}:{node.name}"
+    assert declared == BUILTIN_METHODS
+    reg = load_methods()
+    for name in BUILTIN_METHODS:
+        assert reg.spec(name).name == name
