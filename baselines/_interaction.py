@@ -63,7 +63,7 @@ import math
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -71,10 +71,10 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
-from bench.harness.methods import MethodConfig, MethodInput
+from bench.data.sb3_parts import ACTIVATIONS, vec_normalize_obs
+from bench.harness.methods import FitResult, Info, Method, MethodConfig, MethodInput
 
 HORIZONS = ("variable", "fixed")
-ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 PAPER_EPOCHS = 500  # the paper profile's BC epochs: the yardstick of scaled pre-training budgets
 
 
@@ -181,6 +181,24 @@ def configure_interaction(cls: type, profile: Any, overrides: dict[str, Any],
     return dataclasses.replace(cls(), **changes)
 
 
+class InteractionMethod(Method):
+    """Base of the methods that train a policy by interacting with the environment.
+
+    ``configure`` applies the profile's interaction settings, then the pre-training budgets
+    named in :attr:`scaled_fields` (``{field: (paper value, minimum)}``, scaled like the
+    profile's BC epochs), then the cell's overrides.
+    """
+
+    kind: ClassVar[str] = "imitation"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.ENV})
+    scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {}
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+        """Profile interaction settings, scaled pre-training budgets, then the overrides."""
+        return configure_interaction(cls.Config, profile, overrides, cls.scaled_fields)
+
+
 # --------------------------------------------------------------------------------------------
 # environments, budget and PPO
 
@@ -279,6 +297,38 @@ def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
         seed=seed, device="cpu", verbose=0, **extra)
 
 
+def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable, *,
+                      ppo_cls: type[PPO] = PPO,
+                      before_learn: Callable[[PPO, VecNormalize], dict] | None = None,
+                      after_learn: Callable[[PPO], tuple[int, dict]] | None = None
+                      ) -> FitResult:
+    """PPO on a learned reward within the env-step budget (DRIL, T-REX).
+
+    Budget, whole-rollout schedule, training envs, the reward wrapper and normalisation
+    (:func:`reward_venv`), PPO (``ppo_cls``), learning, the budget check and the harness's
+    policy adapter.  ``before_learn(ppo, env)`` runs after PPO is built (a warm start, say)
+    and returns info entries; ``after_learn(ppo)`` returns (extra gradient steps, info).
+    """
+    budget = env_budget(cfg, data)
+    sched = schedule(cfg, budget)
+    venv = make_venv(data, sched.n_envs, data.seed)
+    env = reward_venv(venv, reward_fn, cfg)
+    ppo = make_ppo(cfg, env, sched, data.seed, cls=ppo_cls)
+    info: dict[str, Any] = {"rounds": sched.n_rounds, "rollout": sched.rollout,
+                            "horizon": cfg.horizon}
+    if before_learn is not None:
+        info.update(before_learn(ppo, env))
+    ppo.learn(total_timesteps=sched.env_steps)
+    used = check_budget(ppo.num_timesteps, budget)
+    grad = ppo_grad_steps(cfg, sched)
+    if after_learn is not None:
+        extra, more = after_learn(ppo)
+        grad += extra
+        info.update(more)
+    return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
+                     env_steps=used, info=info)
+
+
 def ppo_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
     """Optimiser steps PPO took: epochs x minibatches per rollout, per round."""
     per_epoch = math.ceil(sched.rollout / min(cfg.ppo_batch_size, sched.rollout))
@@ -331,11 +381,8 @@ class SB3PolicyAdapter:
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """Observations as the policy saw them in training."""
-        obs = np.asarray(obs, np.float64)
-        if self.obs_mean is not None:
-            obs = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
-                          -self.clip_obs, self.clip_obs)
-        return obs.astype(np.float32)
+        return vec_normalize_obs(np.asarray(obs, np.float64), self.obs_mean, self.obs_var,
+                                 self.clip_obs, self.epsilon)
 
     @torch.no_grad()
     def act(self, obs: Any, deterministic: bool = True,
@@ -530,11 +577,8 @@ def basic_reward_net(cfg: AdversarialConfig, data: MethodInput):
 
 def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: Any,
                     n_demo_rows: int, trainer_cls: type | None = None,
-                    **trainer_kwargs: Any) -> tuple[Any, dict[str, Any]]:
-    """Train imitation's GAIL (or ``trainer_cls``) with SB3 PPO within the env-step budget.
-
-    Returns (FitResult fields as a dict: policy, grad_steps, env_steps, info; the trainer).
-    """
+                    **trainer_kwargs: Any) -> FitResult:
+    """Train imitation's GAIL (or ``trainer_cls``) with SB3 PPO within the env-step budget."""
     from imitation.algorithms.adversarial.gail import GAIL
     from imitation.util import logger as imit_logger
     from imitation.util import networks
@@ -567,5 +611,5 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
             "disc_loss_first": disc_losses[0], "disc_loss_last": disc_losses[-1],
             "horizon": cfg.horizon}
     grad = ppo_grad_steps(cfg, sched) + len(disc_losses)
-    return {"policy": SB3PolicyAdapter.from_model(ppo, data.action_space), "grad_steps": grad,
-            "env_steps": used, "info": info}, trainer
+    return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
+                     env_steps=used, info=info)

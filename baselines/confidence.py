@@ -55,8 +55,9 @@ Both use the shared GAIL plumbing (``WeightedGAIL``: imitation's trainer with th
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -64,14 +65,14 @@ import torch
 from baselines._interaction import (
     AdversarialConfig,
     DiscTerm,
-    configure_interaction,
+    InteractionMethod,
     demo_rows,
     demo_transitions,
     make_weighted_gail_class,
     pair_features,
     run_adversarial,
 )
-from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, MethodInput, register_method
 
 CLASSIFIER_STEPS_PAPER = 25_000  # the reference's iterations
 
@@ -214,21 +215,16 @@ def _agent_term(gen: dict, coef: float) -> DiscTerm:
 
 
 @register_method
-class TwoIWIL(Method):
+class TwoIWIL(InteractionMethod):
     """2IWIL: confidence classifier, then GAIL with confidence-weighted demonstrations."""
 
     name = "2iwil"
     description = ("2IWIL (Wu et al. 2019): semi-supervised confidence classifier, then GAIL "
                    "weighting demonstrations by r / mean(r)")
-    kind: ClassVar[str] = "imitation"
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = IWILConfig
-
-    @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> IWILConfig:
-        """Profile budget for PPO and the classifier, then the cell's overrides."""
-        return configure_interaction(IWILConfig, profile, overrides,
-                                     {"classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)})
+    scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
+        "classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)}
 
     def fit(self, data: MethodInput) -> FitResult:
         """Classifier, then weighted GAIL within the env-step budget."""
@@ -254,15 +250,14 @@ class TwoIWIL(Method):
                     DiscTerm(d["obs"], d["acts"], d["next_obs"], d["dones"], real=True,
                              weights=weights[idx])]
 
-        out, _ = run_adversarial(cfg, data, demo_transitions(data), n_pairs,
-                                 make_weighted_gail_class(), term_fn=terms)
+        res = run_adversarial(cfg, data, demo_transitions(data), n_pairs,
+                              make_weighted_gail_class(), term_fn=terms)
         lab = np.asarray(data.labelled, bool)
-        out["grad_steps"] += clf.steps
-        out["info"].update(classifier_steps=clf.steps, classifier_risk=clf.final_risk,
-                           mean_confidence=z,
-                           mean_predicted_unlabelled=float(clf.predicted[~lab].mean()),
-                           n_labelled=int(lab.sum()))
-        return FitResult(**out)
+        return dataclasses.replace(res, grad_steps=res.grad_steps + clf.steps, info={
+            **res.info, "classifier_steps": clf.steps, "classifier_risk": clf.final_risk,
+            "mean_confidence": z,
+            "mean_predicted_unlabelled": float(clf.predicted[~lab].mean()),
+            "n_labelled": int(lab.sum())})
 
 
 # --------------------------------------------------------------------------------------------
@@ -281,20 +276,14 @@ class ICGAILConfig(AdversarialConfig):
 
 
 @register_method
-class ICGAIL(Method):
+class ICGAIL(InteractionMethod):
     """IC-GAIL: unlabelled data real; agent mixed with (1 - r)-weighted labelled data fake."""
 
     name = "ic-gail"
     description = ("IC-GAIL (Wu et al. 2019): unlabelled demos vs agent mixed with "
                    "non-optimality-weighted labelled demos, alpha = max(mean r, 0.7)")
-    kind: ClassVar[str] = "imitation"
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = ICGAILConfig
-
-    @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> ICGAILConfig:
-        """Defaults with the profile's env-step budget, then the cell's overrides."""
-        return configure_interaction(ICGAILConfig, profile, overrides)
 
     def fit(self, data: MethodInput) -> FitResult:
         """Adversarial training with IC-GAIL's loss within the env-step budget."""
@@ -322,8 +311,8 @@ class ICGAIL(Method):
                                     real=False, coef=nonopt_coef, weights=1.0 - r[pick]))
             return out
 
-        out, _ = run_adversarial(cfg, data, demo_transitions(data, unl_idx), len(unl_idx),
-                                 make_weighted_gail_class(), term_fn=terms)
-        out["info"].update(alpha=alpha, mean_labelled_confidence=mean_r,
-                           n_labelled=len(lab_idx))
-        return FitResult(**out)
+        res = run_adversarial(cfg, data, demo_transitions(data, unl_idx), len(unl_idx),
+                              make_weighted_gail_class(), term_fn=terms)
+        return dataclasses.replace(res, info={**res.info, "alpha": alpha,
+                                              "mean_labelled_confidence": mean_r,
+                                              "n_labelled": len(lab_idx)})

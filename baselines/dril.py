@@ -29,6 +29,7 @@ over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -39,18 +40,11 @@ from stable_baselines3 import PPO
 
 from baselines._interaction import (
     InteractionConfig,
-    SB3PolicyAdapter,
-    check_budget,
-    configure_interaction,
-    env_budget,
-    make_ppo,
-    make_venv,
-    ppo_grad_steps,
-    reward_venv,
-    schedule,
+    InteractionMethod,
+    run_ppo_on_reward,
 )
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
-from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, MethodInput, register_method
 
 ENSEMBLE_EPOCHS_PAPER = 100
 WARM_START_EPOCHS_PAPER = 100
@@ -251,22 +245,16 @@ class BCRegularizedPPO(PPO):
 
 
 @register_method
-class DRIL(Method):
+class DRIL(InteractionMethod):
     """DRIL: PPO on the clipped ensemble-disagreement cost with interleaved BC."""
 
     name = "dril"
     description = ("DRIL (Brantley et al. 2020): bootstrap BC ensemble, +-1 disagreement cost "
                    "clipped at the demos' 98th percentile, PPO + interleaved BC")
-    kind: ClassVar[str] = "imitation"
-    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.ENV})
     Config: ClassVar[type] = DRILConfig
-
-    @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> DRILConfig:
-        """Profile budget for PPO, the ensemble and the warm start, then the overrides."""
-        return configure_interaction(DRILConfig, profile, overrides,
-                                     {"ensemble_epochs": (ENSEMBLE_EPOCHS_PAPER, 1),
-                                      "warm_start_epochs": (WARM_START_EPOCHS_PAPER, 1)})
+    scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
+        "ensemble_epochs": (ENSEMBLE_EPOCHS_PAPER, 1),
+        "warm_start_epochs": (WARM_START_EPOCHS_PAPER, 1)}
 
     def fit(self, data: MethodInput) -> FitResult:
         """Ensemble, threshold, warm start, then PPO + BC within the env-step budget."""
@@ -276,30 +264,31 @@ class DRIL(Method):
         torch.manual_seed(data.seed)
         members = fit_bootstrap_ensemble(obs, acts, data.action_space, cfg, data.seed)
         reward = clipped_reward(members, obs, acts, data.action_space, cfg.quantile)
-        budget = env_budget(cfg, data)
-        sched = schedule(cfg, budget)
-        venv = make_venv(data, sched.n_envs, data.seed)
-        env = reward_venv(venv, reward, cfg)
-        ppo = make_ppo(cfg, env, sched, data.seed, cls=BCRegularizedPPO)
-        ppo.setup_bc(obs, acts, data.action_space, cfg.bc_lr, cfg.bc_batch_size,
-                     cfg.bc_steps_per_ppo_step, data.seed)
-        if cfg.normalize_obs:
-            # start the policy's observation statistics at the demonstrations', so the
-            # warm-started policy is not shifted by the first rollouts' statistics
-            rms = env.obs_rms
-            rms.mean, rms.var, rms.count = obs.mean(0), obs.var(0), float(len(obs))
-        warm_loss = ppo.warm_start(cfg.warm_start_epochs)
-        warm_steps = ppo.bc_grad_steps
-        ppo.learn(total_timesteps=sched.env_steps)
-        used = check_budget(ppo.num_timesteps, budget)
+        warm: dict[str, Any] = {}
+
+        def warm_start(ppo: BCRegularizedPPO, env: Any) -> dict[str, Any]:
+            ppo.setup_bc(obs, acts, data.action_space, cfg.bc_lr, cfg.bc_batch_size,
+                         cfg.bc_steps_per_ppo_step, data.seed)
+            if cfg.normalize_obs:
+                # start the policy's observation statistics at the demonstrations', so the
+                # warm-started policy is not shifted by the first rollouts' statistics
+                rms = env.obs_rms
+                rms.mean, rms.var, rms.count = obs.mean(0), obs.var(0), float(len(obs))
+            warm["loss"] = ppo.warm_start(cfg.warm_start_epochs)
+            warm["steps"] = ppo.bc_grad_steps
+            return {}
+
+        def bc_steps(ppo: BCRegularizedPPO) -> tuple[int, dict[str, Any]]:
+            return ppo.bc_grad_steps, {"interleaved_bc_steps": ppo.bc_grad_steps - warm["steps"]}
+
+        res = run_ppo_on_reward(cfg, data, reward, ppo_cls=BCRegularizedPPO,
+                                before_learn=warm_start, after_learn=bc_steps)
         member_steps = sum(m.total_member_grad_steps for m in members)
-        grad = member_steps + ppo.bc_grad_steps + ppo_grad_steps(cfg, sched)
         demo_cost = reward.cost.batched(obs, acts)
-        info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "horizon": cfg.horizon,
-                "threshold": reward.threshold,
+        info = {"rounds": res.info["rounds"], "rollout": res.info["rollout"],
+                "horizon": cfg.horizon, "threshold": reward.threshold,
                 "demo_reward_positive": float((demo_cost <= reward.threshold).mean()),
-                "warm_start_loss": warm_loss, "warm_start_steps": warm_steps,
-                "interleaved_bc_steps": ppo.bc_grad_steps - warm_steps,
+                "warm_start_loss": warm["loss"], "warm_start_steps": warm["steps"],
+                "interleaved_bc_steps": res.info["interleaved_bc_steps"],
                 "ensemble_member_steps": member_steps}
-        return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
-                         env_steps=used, info=info)
+        return dataclasses.replace(res, grad_steps=res.grad_steps + member_steps, info=info)

@@ -12,15 +12,15 @@ the PPO reward is ``-log(1 - D) = softplus(logit)``, so demo-like pairs are rewa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 from baselines._interaction import (
     AdversarialConfig,
-    configure_interaction,
+    InteractionMethod,
     demo_transitions,
     run_adversarial,
 )
-from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, MethodInput, register_method
 
 
 @dataclass(frozen=True)
@@ -29,22 +29,14 @@ class GAILConfig(AdversarialConfig):
 
 
 @register_method
-class GAILMethod(Method):
+class GAILMethod(InteractionMethod):
     """GAIL with imitation's trainer; every demonstration pair is treated as expert."""
 
     name = "gail"
     description = "GAIL (imitation + SB3 PPO) on all noisy demonstrations, no screening"
-    kind: ClassVar[str] = "imitation"
-    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.ENV})
     Config: ClassVar[type] = GAILConfig
-
-    @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> GAILConfig:
-        """Defaults with the profile's env-step budget, then the cell's overrides."""
-        return configure_interaction(GAILConfig, profile, overrides)
 
     def fit(self, data: MethodInput) -> FitResult:
         """Adversarial training within ``data.env_step_budget`` env steps."""
         demos = demo_transitions(data)
-        out, _ = run_adversarial(self.config, data, demos, len(demos))
-        return FitResult(**out)
+        return run_adversarial(self.config, data, demos, len(demos))

@@ -323,9 +323,33 @@ class _D3rlpyReference(Method):
         return MinMaxActionScaler(minimum=np.asarray(space.low, np.float32),
                                   maximum=np.asarray(space.high, np.float32))
 
+    #: the d3rlpy config class (a name in ``d3rlpy.algos``) and its encoder-factory arguments
+    algo_config: ClassVar[str] = ""
+    encoders: ClassVar[tuple[str, ...]] = ("encoder_factory",)
+
     def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        """The d3rlpy ``LearnableConfig`` for this fit (``dataset`` for data-fitted parts)."""
-        raise NotImplementedError
+        """The d3rlpy ``LearnableConfig`` for this fit (``dataset`` for data-fitted parts).
+
+        Every field our settings share with d3rlpy's config class (learning rates, batch
+        size, gamma, ...) is passed by name; the settings' other fields (budget, widths,
+        scaler switches) become the encoders and scalers.
+        """
+        import d3rlpy.algos
+
+        cls = getattr(d3rlpy.algos, self.algo_config)
+        names = {f.name for f in dataclasses.fields(cls)}
+        kwargs = {f.name: getattr(self.config, f.name)
+                  for f in dataclasses.fields(self.config) if f.name in names}
+        enc = self._encoder()
+        kwargs.update({name: enc for name in self.encoders},
+                      observation_scaler=self._observation_scaler(), **self.extra_config(dataset))
+        if not self.discrete_actions:
+            kwargs["action_scaler"] = self._action_scaler(space)
+        return cls(**kwargs)
+
+    def extra_config(self, dataset: Any) -> dict[str, Any]:
+        """Config arguments fitted on the dataset (IQL's reward scaler); none by default."""
+        return {}
 
     def before_training(self, algo: Any, dataset: Any) -> Any:
         """Hook run after seeding, before training; returns a per-step callback or None."""
@@ -373,22 +397,8 @@ class TD3PlusBC(_D3rlpyReference):
     description = "reference (true rewards): d3rlpy TD3+BC, alpha 2.5, standardised obs"
     Config: ClassVar[type] = TD3PlusBCSettings
     other_kind_method = "discrete-cql"
-
-    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        from d3rlpy.algos import TD3PlusBCConfig
-
-        c = self.config
-        enc = self._encoder()
-        return TD3PlusBCConfig(
-            actor_learning_rate=c.actor_learning_rate,
-            critic_learning_rate=c.critic_learning_rate, batch_size=c.batch_size,
-            gamma=c.gamma, tau=c.tau, n_critics=c.n_critics,
-            target_smoothing_sigma=c.target_smoothing_sigma,
-            target_smoothing_clip=c.target_smoothing_clip, alpha=c.alpha,
-            update_actor_interval=c.update_actor_interval,
-            actor_encoder_factory=enc, critic_encoder_factory=enc,
-            observation_scaler=self._observation_scaler(),
-            action_scaler=self._action_scaler(space))
+    algo_config = "TD3PlusBCConfig"
+    encoders = ("actor_encoder_factory", "critic_encoder_factory")
 
 
 @register_method
@@ -397,6 +407,8 @@ class IQL(_D3rlpyReference):
     description = "reference (true rewards): d3rlpy IQL, expectile 0.7, temperature 3.0"
     Config: ClassVar[type] = IQLSettings
     other_kind_method = "discrete-cql"
+    algo_config = "IQLConfig"
+    encoders = ("actor_encoder_factory", "critic_encoder_factory", "value_encoder_factory")
 
     def reward_scaler(self, dataset: Any) -> Any:
         """``ReturnBasedRewardScaler(multiplier)`` fitted on ``dataset``.
@@ -413,20 +425,9 @@ class IQL(_D3rlpyReference):
             return ReturnBasedRewardScaler(return_max=1.0, return_min=0.0, multiplier=1.0)
         return scaler
 
-    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        from d3rlpy.algos import IQLConfig
+    def extra_config(self, dataset: Any) -> dict[str, Any]:
+        return {"reward_scaler": self.reward_scaler(dataset)}
 
-        c = self.config
-        enc = self._encoder()
-        return IQLConfig(
-            actor_learning_rate=c.actor_learning_rate,
-            critic_learning_rate=c.critic_learning_rate, batch_size=c.batch_size,
-            gamma=c.gamma, tau=c.tau, n_critics=c.n_critics, expectile=c.expectile,
-            weight_temp=c.weight_temp, max_weight=c.max_weight,
-            actor_encoder_factory=enc, critic_encoder_factory=enc, value_encoder_factory=enc,
-            observation_scaler=self._observation_scaler(),
-            action_scaler=self._action_scaler(space),
-            reward_scaler=self.reward_scaler(dataset))
 
     def before_training(self, algo: Any, dataset: Any) -> Any:
         """Cosine-anneal the actor's learning rate over the run, as the reproduction does.
@@ -452,24 +453,8 @@ class CQL(_D3rlpyReference):
     description = "reference (true rewards): d3rlpy CQL (continuous), conservative weight 5"
     Config: ClassVar[type] = CQLSettings
     other_kind_method = "discrete-cql"
-
-    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        from d3rlpy.algos import CQLConfig
-
-        c = self.config
-        enc = self._encoder()
-        return CQLConfig(
-            actor_learning_rate=c.actor_learning_rate,
-            critic_learning_rate=c.critic_learning_rate,
-            temp_learning_rate=c.temp_learning_rate,
-            alpha_learning_rate=c.alpha_learning_rate, batch_size=c.batch_size,
-            gamma=c.gamma, tau=c.tau, n_critics=c.n_critics,
-            initial_temperature=c.initial_temperature, initial_alpha=c.initial_alpha,
-            alpha_threshold=c.alpha_threshold, conservative_weight=c.conservative_weight,
-            n_action_samples=c.n_action_samples,
-            actor_encoder_factory=enc, critic_encoder_factory=enc,
-            observation_scaler=self._observation_scaler(),
-            action_scaler=self._action_scaler(space))
+    algo_config = "CQLConfig"
+    encoders = ("actor_encoder_factory", "critic_encoder_factory")
 
 
 @register_method
@@ -479,15 +464,7 @@ class D3rlpyBC(_D3rlpyReference):
     description = "reference: d3rlpy BC (deterministic, MSE) with its default settings"
     Config: ClassVar[type] = BCSettings
     other_kind_method = "discrete-bc"
-
-    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        from d3rlpy.algos import BCConfig
-
-        c = self.config
-        return BCConfig(learning_rate=c.learning_rate, batch_size=c.batch_size,
-                        policy_type=c.policy_type, encoder_factory=self._encoder(),
-                        observation_scaler=self._observation_scaler(),
-                        action_scaler=self._action_scaler(space))
+    algo_config = "BCConfig"
 
 
 @register_method
@@ -498,14 +475,7 @@ class DiscreteBC(_D3rlpyReference):
     Config: ClassVar[type] = DiscreteBCSettings
     discrete_actions = True
     other_kind_method = "d3rlpy-bc"
-
-    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        from d3rlpy.algos import DiscreteBCConfig
-
-        c = self.config
-        return DiscreteBCConfig(learning_rate=c.learning_rate, batch_size=c.batch_size,
-                                beta=c.beta, encoder_factory=self._encoder(),
-                                observation_scaler=self._observation_scaler())
+    algo_config = "DiscreteBCConfig"
 
 
 @register_method
@@ -515,15 +485,4 @@ class DiscreteCQL(_D3rlpyReference):
     Config: ClassVar[type] = DiscreteCQLSettings
     discrete_actions = True
     other_kind_method = "cql (or td3bc / iql)"
-
-    def d3rlpy_config(self, dataset: Any, space: gym.Space) -> Any:
-        from d3rlpy.algos import DiscreteCQLConfig
-
-        c = self.config
-        return DiscreteCQLConfig(
-            learning_rate=c.learning_rate, batch_size=c.batch_size, gamma=c.gamma,
-            n_critics=c.n_critics, target_update_interval=c.target_update_interval,
-            alpha=c.alpha, encoder_factory=self._encoder(),
-            observation_scaler=self._observation_scaler())
-
-
+    algo_config = "DiscreteCQLConfig"

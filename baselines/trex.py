@@ -28,6 +28,7 @@ size: effectively a single model.  We use the ensemble average it intended.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -38,17 +39,10 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from baselines._interaction import (
     InteractionConfig,
-    SB3PolicyAdapter,
-    check_budget,
-    configure_interaction,
-    env_budget,
-    make_ppo,
-    make_venv,
-    ppo_grad_steps,
-    reward_venv,
-    schedule,
+    InteractionMethod,
+    run_ppo_on_reward,
 )
-from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.methods import FitResult, Info, MethodInput, register_method
 
 PAIRS_PAPER = 10_000
 STEPS_PAPER = 10_000
@@ -335,38 +329,24 @@ class TREXReward:
 
 
 @register_method
-class TREX(Method):
+class TREX(InteractionMethod):
     """T-REX: learn a reward from eps rankings, then PPO on it."""
 
     name = "t-rex"
     description = ("T-REX (Brown et al. 2019): reward ensemble from eps-ranked snippet pairs, "
                    "then PPO on the averaged learned reward")
-    kind: ClassVar[str] = "imitation"
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.RANKING, Info.ENV})
     Config: ClassVar[type] = TREXConfig
-
-    @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> TREXConfig:
-        """Profile budget for PPO and preference learning, then the cell's overrides."""
-        return configure_interaction(TREXConfig, profile, overrides,
-                                     {"n_pairs": (PAIRS_PAPER, 200),
-                                      "train_steps": (STEPS_PAPER, 50)})
+    scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
+        "n_pairs": (PAIRS_PAPER, 200), "train_steps": (STEPS_PAPER, 50)}
 
     def fit(self, data: MethodInput) -> FitResult:
         """Reward learning, then PPO within the env-step budget."""
         cfg = self.config
         ens, stats = fit_reward_ensemble(data.observations, data.episode_starts, data.ranking,
                                          cfg, data.seed)
-        budget = env_budget(cfg, data)
-        sched = schedule(cfg, budget)
-        venv = make_venv(data, sched.n_envs, data.seed)
-        env = reward_venv(venv, TREXReward(ens, data.action_space, cfg.reward_clip,
-                                           cfg.ctrl_coeff), cfg)
-        ppo = make_ppo(cfg, env, sched, data.seed)
-        ppo.learn(total_timesteps=sched.env_steps)
-        used = check_budget(ppo.num_timesteps, budget)
-        grad = ppo_grad_steps(cfg, sched) + cfg.n_models * cfg.train_steps
-        info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "horizon": cfg.horizon,
-                **stats}
-        return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
-                         env_steps=used, info=info)
+        reward = TREXReward(ens, data.action_space, cfg.reward_clip, cfg.ctrl_coeff)
+        res = run_ppo_on_reward(cfg, data, reward)
+        reward_steps = cfg.n_models * cfg.train_steps
+        return dataclasses.replace(res, grad_steps=res.grad_steps + reward_steps,
+                                   info={**res.info, **stats})

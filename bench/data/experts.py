@@ -34,16 +34,13 @@ from bench.core.atomic import atomic_write_text
 from bench.core.errors import ExpertError, InputError, StorageError
 from bench.core.provenance import package_versions
 from bench.data.expert_configs import PPO_CONFIGS
+from bench.data.sb3_parts import ACTIVATIONS, vec_normalize_obs
 from bench.data.tasks import Task
 
 WEIGHT_FILES = ("policy.pt", "obs_rms.npz")
 #: what a promoted expert folder holds (whatever of these the candidate has)
 SHIPPED_FILES = (*WEIGHT_FILES, "card.json", "train_meta.json", "train_log.jsonl")
 
-OBS_CLIP = 10.0  # VecNormalize's default clip_obs
-OBS_EPS = 1e-8  # VecNormalize's default epsilon
-
-ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}
 
 
 def _schedule(value: Any) -> Any:
@@ -86,10 +83,7 @@ class ExpertPolicy:
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         """Apply the stored VecNormalize statistics (identity when there are none)."""
-        if self.obs_mean is None:
-            return obs.astype(np.float32)
-        out = (obs - self.obs_mean) / np.sqrt(self.obs_var + OBS_EPS)
-        return np.clip(out, -OBS_CLIP, OBS_CLIP).astype(np.float32)
+        return vec_normalize_obs(obs, self.obs_mean, self.obs_var)
 
     def __post_init__(self) -> None:
         # Small batches (16 envs) make SB3's per-call Distribution objects the bottleneck of
