@@ -19,8 +19,8 @@ MEMBER_SAMPLES_PER_S = 4.5e5
 
 
 def pairs_of(cell: Any) -> int:
-    """Pairs a cell trains on (pooled Table 1 data has 21 levels of ``n_pairs``)."""
-    return cell.n_pairs * (21 if cell.eps is None else 1)
+    """Pairs a cell trains on (all levels of pooled data)."""
+    return cell.dataset.total_pairs
 
 
 def member_samples(cfg: BCNDConfig, n_pairs: float) -> float:

@@ -40,8 +40,8 @@ class BCClean(BCFamily):
 
     @classmethod
     def estimated_pairs(cls, cell: Any) -> float:
-        """The expected clean share: 1 - eps (half of the pooled Table 1 data)."""
-        return pairs_of(cell) * (1.0 - (cell.eps if cell.eps is not None else 0.5))
+        """The expected clean share: 1 - eps, averaged over the levels of pooled data."""
+        return pairs_of(cell) * (1.0 - cell.dataset.mean_eps)
 
     def training_pairs(self, data: MethodInput) -> tuple[np.ndarray, np.ndarray]:
         """Only the clean pairs (see :func:`clean_pairs`)."""

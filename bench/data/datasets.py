@@ -95,7 +95,25 @@ class DatasetSpec:
 
     @property
     def levels(self) -> tuple[float, ...]:
+        """The noise levels collected: one, or every level of pooled data."""
         return self.eps_levels if self.eps_levels is not None else (float(self.eps),)
+
+    @property
+    def total_pairs(self) -> int:
+        """Pairs in the dataset (``n_pairs`` per level)."""
+        return self.n_pairs * len(self.levels)
+
+    @property
+    def mean_eps(self) -> float:
+        """The average noise level over the pairs (levels are equally sized)."""
+        return float(np.mean(self.levels))
+
+    @property
+    def eps_label(self) -> str:
+        """``"0.30"``, or ``"pooled(21)"`` for pooled data."""
+        if self.eps_levels is not None:
+            return f"pooled({len(self.levels)})"
+        return f"{self.eps:.2f}"
 
     def dataset_id(self, expert_sha: str) -> str:
         """Deterministic Minari id: the spec and the expert's hash, no dots."""

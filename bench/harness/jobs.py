@@ -8,7 +8,6 @@ traceback, so one bad cell never stops a suite.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 import traceback
 from dataclasses import dataclass
@@ -18,7 +17,7 @@ import numpy as np
 
 from bench.core.errors import InputError
 from bench.core.provenance import package_versions
-from bench.data.datasets import DatasetSpec, NoisyDataset, build, load, table1_spec
+from bench.data.datasets import DatasetSpec, NoisyDataset, build, load
 from bench.data.evaluation import EVAL_BASE_SEED, evaluate, policy_act
 from bench.data.experts import verified_expert_hash
 from bench.data.tasks import get_task
@@ -37,11 +36,8 @@ class Job:
 
 
 def dataset_spec(cell: Cell) -> DatasetSpec:
-    """The dataset a cell trains on (shared by all methods at the same coordinates)."""
-    if cell.eps is None:
-        return dataclasses.replace(table1_spec(cell.task, seed=cell.seed), n_pairs=cell.n_pairs)
-    return DatasetSpec(task=cell.task, noise=cell.noise, eps=float(cell.eps),
-                       n_pairs=cell.n_pairs, seed=cell.seed)
+    """The dataset a cell trains on (:attr:`Cell.dataset`)."""
+    return cell.dataset
 
 
 def dataset_id(cell: Cell) -> str:

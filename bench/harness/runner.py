@@ -177,7 +177,7 @@ def main(args: argparse.Namespace) -> Path | None:
         print(f"suite {args.suite}, profile {profile.name}: {len(cells)} cells")
         for c in cells:
             flag = "  (method not registered)" if c.method not in methods else ""
-            eps = "pooled" if c.eps is None else f"{c.eps:.2f}"
+            eps = c.dataset.eps_label
             print(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} N={c.n_pairs:<7} "
                   f"seed={c.seed}{flag}")
         print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "

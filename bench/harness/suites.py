@@ -7,12 +7,16 @@ seeds and evaluation episodes; ``paper`` follows the paper and is the paper suit
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 from bench.core.registry import Registry
+
+if TYPE_CHECKING:
+    from bench.data.datasets import DatasetSpec
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,18 @@ class Cell:
         label = "".join(c if c.isalnum() else "_" for c in self.label)
         return f"{self.task}-{self.noise}-{eps}-n{self.n_pairs}-{label}-s{self.seed}-{digest}"
 
+    @property
+    def dataset(self) -> DatasetSpec:
+        """The dataset the cell trains on (shared by all methods at the same coordinates);
+        ``eps`` None stands for the pooled Table 1 data of the task and seed."""
+        from bench.data.datasets import DatasetSpec, table1_spec
+
+        if self.eps is None:
+            return dataclasses.replace(table1_spec(self.task, seed=self.seed),
+                                       n_pairs=self.n_pairs)
+        return DatasetSpec(task=self.task, noise=self.noise, eps=float(self.eps),
+                           n_pairs=self.n_pairs, seed=self.seed)
+
     def as_row(self) -> dict[str, Any]:
         return {"method": self.method, "label": self.label, "task": self.task,
                 "noise": self.noise, "eps": self.eps, "n_pairs": self.n_pairs,
@@ -97,7 +113,7 @@ class Cell:
 
 @dataclass(frozen=True)
 class Suite:
-    """A grid of cells; ``eps=(None,)`` with ``pooled=True`` means the Table 1 data."""
+    """A grid of cells; ``eps=(None,)`` means the pooled Table 1 data."""
 
     name: str
     description: str
@@ -108,8 +124,6 @@ class Suite:
     n_pairs: tuple[int, ...] = (50_000,)
     seeds: int | None = None  # runs under the paper profile; None: the profile's
     default_profile: str = "paper"
-    pooled: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def cells(self, profile: Profile) -> list[Cell]:
         """Every cell of the suite under ``profile``, in a stable order."""
@@ -167,8 +181,7 @@ for _s in [
           "interaction baselines vs BCND",
           (Variant("ic-gail", "IC-GAIL"), Variant("2iwil", "2IWIL"), Variant("t-rex", "T-REX"),
            Variant("gail", "GAIL"), Variant("dril", "DRIL"), Variant("bcnd", "BCND")),
-          ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,),
-          pooled=True),
+          ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,)),
     Suite("quickstart", "README main job: HalfCheetah, uniform noise, three eps, BC-Single / "
           "BC-Ensemble / BCND, N=20,000, quick profile",
           BC_FAMILY, ("HalfCheetah-v4",), eps=(0.1, 0.3, 0.5), n_pairs=(20_000,),
