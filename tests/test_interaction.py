@@ -425,7 +425,7 @@ def _run_suite(task: str, tmp_path, n_pairs: int):
     load_methods()
     suite = Suite(f"test-interaction-{task}", "interaction baselines, smoke",
                   tuple(Variant(m, LABELS[m]) for m in sorted(NEEDS)), (task,), eps=(None,),
-                  n_pairs=(n_pairs,), pooled=True, default_profile="smoke")
+                  n_pairs=(n_pairs,), default_profile="smoke")
     SUITES.register(suite.name, suite)
     try:
         runner.main(_args(suite=suite.name, results=str(tmp_path)))
