@@ -14,7 +14,9 @@ def listing(what: str) -> list[str]:
     if what == "suites":
         from bench.harness.suites import SUITES
 
-        return [f"{n:<11} {SUITES.spec(n).description}" for n in SUITES]
+        return [f"{n:<15} {SUITES.spec(n).description}" for n in SUITES] + [
+            "", "file suites: `bench run --suite path/to/suite.toml` runs a suite defined in a "
+            "TOML file (format: README, 'Experiments of your own')"]
     if what == "profiles":
         from bench.harness.suites import PROFILES
 

@@ -237,7 +237,11 @@ def build_parser() -> argparse.ArgumentParser:
     pf.set_defaults(func=_cmd_perf)
 
     run = sub.add_parser("run", help="run a suite of cells")
-    run.add_argument("--suite", required=True)
+    run.add_argument("--suite", required=True,
+                     help="a registered suite (`bench list suites`) or a TOML suite file")
+    run.add_argument("--set", action="append", default=[], metavar="METHOD.FIELD=VALUE",
+                     help="override a config field of every variant of METHOD, e.g. "
+                          "--set bcnd.epochs=50 (repeatable; VALUE in TOML syntax)")
     run.add_argument("--profile", default=None, help="paper | quick | smoke")
     run.add_argument("--executor", default="local", choices=["local", "ray"])
     run.add_argument("--jobs", type=_positive_int, default=1)

@@ -22,7 +22,7 @@ from bench.data.evaluation import EVAL_BASE_SEED, evaluate, policy_act
 from bench.data.experts import verified_expert_hash
 from bench.data.tasks import get_task
 from bench.harness.access import method_input
-from bench.harness.methods import Method, get_method
+from bench.harness.methods import Method, get_method, import_plugins
 from bench.harness.records import ResultRecord
 from bench.harness.suites import PROFILES, Cell, Profile
 
@@ -33,6 +33,7 @@ class Job:
 
     cells: tuple[Cell, ...]
     git_commit: str = ""
+    plugins: tuple[str, ...] = ()  # modules registering the methods (file suites' plugins)
 
 
 def dataset_spec(cell: Cell) -> DatasetSpec:
@@ -125,6 +126,7 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
     import torch
 
     torch.set_num_threads(torch_threads)
+    import_plugins(job.plugins)
     cells = job.cells
     profile = PROFILES.spec(cells[0].profile)
     try:

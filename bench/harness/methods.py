@@ -245,7 +245,11 @@ def load_methods() -> Registry[type[Method]]:
     return METHODS
 
 
-def import_plugins(modules: list[str]) -> None:
+#: plugin modules imported in this process (jobs carry them to worker processes)
+IMPORTED_PLUGINS: list[str] = []
+
+
+def import_plugins(modules: list[str] | tuple[str, ...]) -> None:
     """Import user modules that register methods (a file suite's ``plugins``)."""
     import importlib
 
@@ -255,6 +259,8 @@ def import_plugins(modules: list[str]) -> None:
         except ImportError as exc:
             raise InputError(f"cannot import plugin module {name!r} ({exc}); put it on "
                              "PYTHONPATH or install it") from None
+        if name not in IMPORTED_PLUGINS:
+            IMPORTED_PLUGINS.append(name)
 
 
 def get_method(name: str) -> type[Method]:

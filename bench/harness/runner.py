@@ -24,7 +24,7 @@ from bench.core.provenance import git_commit
 from bench.harness.definition import cell_definition, stale_reason
 from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
-from bench.harness.methods import load_methods
+from bench.harness.methods import IMPORTED_PLUGINS, load_methods
 from bench.harness.records import ResultRecord, read_record, write_record
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
@@ -77,10 +77,14 @@ def _equal(have, value: str, key: str) -> bool:
     return str(have).lower() == value.lower()
 
 
-def resolve(suite_name: str, profile_name: str | None, filter_expr: str | None
-            ) -> tuple[Profile, list[Cell]]:
-    """(profile, cells) of a suite after filtering; one-line errors for bad names."""
-    suite = SUITES.spec(suite_name)
+def resolve(suite_name: str, profile_name: str | None, filter_expr: str | None,
+            sets: list[str] | None = None) -> tuple[Profile, list[Cell]]:
+    """(profile, cells) of a suite (a registered name or a TOML file) after ``--set``
+    overrides and filtering; one-line errors for bad names."""
+    from bench.harness.suite_files import apply_sets, is_suite_file, load_suite_file
+
+    suite = load_suite_file(suite_name) if is_suite_file(suite_name) else SUITES.spec(suite_name)
+    suite = apply_sets(suite, list(sets or []))
     profile = PROFILES.spec(profile_name or suite.default_profile)
     cells = suite.cells(profile)
     if filter_expr:
@@ -105,7 +109,7 @@ def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
     jobs = []
     for group in groups.values():
         for i in range(0, len(group), max_batch):
-            jobs.append(Job(tuple(group[i:i + max_batch]), commit))
+            jobs.append(Job(tuple(group[i:i + max_batch]), commit, tuple(IMPORTED_PLUGINS)))
     return jobs
 
 
@@ -169,12 +173,12 @@ def main(args: argparse.Namespace) -> Path | None:
 
     Returns the results folder (None for a dry run); the command line writes the report.
     """
-    profile, cells = resolve(args.suite, args.profile, args.filter)
+    profile, cells = resolve(args.suite, args.profile, args.filter, getattr(args, "set", None))
     methods = load_methods()
     missing = sorted({c.method for c in cells if c.method not in methods})
     if args.dry_run:
         est = estimate(profile, cells)
-        print(f"suite {args.suite}, profile {profile.name}: {len(cells)} cells")
+        print(f"suite {cells[0].suite}, profile {profile.name}: {len(cells)} cells")
         for c in cells:
             flag = "  (method not registered)" if c.method not in methods else ""
             eps = c.dataset.eps_label
@@ -189,7 +193,7 @@ def main(args: argparse.Namespace) -> Path | None:
                          f"with --filter, e.g. --filter method=bcnd (see `bench list methods`)")
     if getattr(args, "jobs", 1) < 1:
         raise InputError(f"--jobs must be at least 1, got {args.jobs}")
-    results = Path(args.results or Path("results") / args.suite)
+    results = Path(args.results or Path("results") / cells[0].suite)
     records_dir = _check_results_dir(results)
     with ResultsLock(results) as lock:
         if lock.removed_stale:
@@ -204,7 +208,7 @@ def main(args: argparse.Namespace) -> Path | None:
                 f"{len(stale)} of the {len(cells)} cells have stale records in {records_dir} "
                 f"(made under another definition, e.g. {first}); rerun with --rerun-stale to "
                 "replace them, or pass a new --results folder")
-        print(f"suite {args.suite} ({profile.name}): {len(cells)} cells, {len(done)} already "
+        print(f"suite {cells[0].suite} ({profile.name}): {len(cells)} cells, {len(done)} already "
               f"done, {len(pending)} to run"
               + (f" ({len(stale)} stale, replaced)" if stale else "") + f" -> {results}",
               flush=True)

@@ -1,0 +1,156 @@
+"""Experiments defined by the user: TOML suite files and ``--set`` overrides."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from bench import cli
+from bench.core.errors import InputError
+from bench.harness import runner
+from bench.harness.records import read_records
+from bench.harness.suite_files import apply_sets, load_suite_file, parse_set
+from bench.harness.suites import SUITES
+
+REPO = Path(__file__).resolve().parent.parent
+
+GOOD = """
+name = "{name}"
+description = "a tiny ablation"
+tasks = ["Hopper-v4"]
+eps = [0.2]
+n_pairs = [400]
+profile = "smoke"
+
+[[variants]]
+method = "bc-single"
+label = "BC"
+
+[[variants]]
+method = "bcnd"
+label = "BCND(lr=3e-4)"
+overrides = {{ learning_rate = 3e-4, n_iterations = 2 }}
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "suite.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.fixture
+def unregister():
+    names = []
+    yield names
+    for n in names:
+        SUITES.unregister(n)
+
+
+def test_the_readme_example_loads(unregister):
+    suite = load_suite_file(REPO / "examples" / "lr-ablation.toml")
+    unregister.append(suite.name)
+    assert [v.label for v in suite.variants] == ["BC-Single", "BCND(lr=1e-4)", "BCND(lr=3e-4)"]
+    assert dict(suite.variants[2].overrides) == {"learning_rate": 3e-4}
+
+
+def test_file_suite_runs_end_to_end_with_set(tmp_path, unregister, capsys):
+    path = _write(tmp_path, GOOD.format(name="test-file-suite"))
+    unregister.append("test-file-suite")
+    out = tmp_path / "results"
+    rc = cli.main(["run", "--suite", str(path), "--set", "bcnd.epochs=3",
+                   "--set", "bc-single.learning_rate=3e-4", "--results", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    recs = {r.label: r for r in read_records(out)}
+    assert set(recs) == {"BC", "BCND(lr=3e-4)"} and all(r.status == "ok" for r in recs.values())
+    bcnd = recs["BCND(lr=3e-4)"]
+    assert bcnd.suite == "test-file-suite"
+    assert bcnd.config["learning_rate"] == 3e-4 and bcnd.config["n_iterations"] == 2
+    assert bcnd.config["epochs"] == 3  # --set on top of the profile's epochs
+    assert recs["BC"].config["learning_rate"] == 3e-4 and recs["BC"].config["epochs"] == 2
+    assert (out / "report" / "report.md").exists()
+    # the same command again: everything is done, nothing stale
+    assert cli.main(["run", "--suite", str(path), "--set", "bcnd.epochs=3", "--set",
+                     "bc-single.learning_rate=3e-4", "--results", str(out), "--no-report"]) == 0
+    assert "2 already done, 0 to run" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda t: t.replace('profile = "smoke"', 'profile = "smoke"\ncolour = "red"'),
+     "unknown key 'colour'"),
+    (lambda t: t.replace('method = "bc-single"', 'method = "bc-singel"'),
+     "variants[0].overrides: unknown method 'bc-singel'"),
+    (lambda t: t.replace("learning_rate = 3e-4,", "lr = 3e-4,"),
+     "bcnd's config has no field 'lr'"),
+    (lambda t: t.replace("n_iterations = 2", 'n_iterations = "two"'),
+     "variants[1].overrides.n_iterations must be an integer"),
+    (lambda t: t.replace("n_iterations = 2", "n_iterations = 0"),
+     "n_iterations must be an integer >= 1"),
+    (lambda t: t.replace('tasks = ["Hopper-v4"]', 'tasks = ["Hoper-v4"]'), "unknown task"),
+    (lambda t: t.replace("eps = [0.2]", "eps = [1.5]"), "eps holds 1.5"),
+    (lambda t: t.replace("n_pairs = [400]", 'n_pairs = ["many"]'), "n_pairs holds 'many'"),
+    (lambda t: t.replace('profile = "smoke"', 'profile = "huge"'), "unknown profile 'huge'"),
+    (lambda t: t.replace('label = "BC"', 'label = "BCND(lr=3e-4)"'), "share the label"),
+    (lambda t: t.replace('method = "bcnd"', 'method = "bcnd"\ncolour = 1'),
+     "variants[1]: unknown key 'colour'"),
+    (lambda t: t.replace('name = "t-bad"', 'name = "table2"'), "already a suite"),
+    (lambda t: t.replace("[[variants]]", "[[variants", 1), "not valid TOML"),
+    (lambda t: t.replace('tasks = ["Hopper-v4"]', ""), "missing key 'tasks'"),
+])
+def test_bad_suite_file_is_one_line(tmp_path, edit, needle, capsys):
+    path = _write(tmp_path, edit(GOOD.format(name="t-bad")))
+    try:
+        assert cli.main(["run", "--suite", str(path), "--dry-run"]) == 2
+    finally:
+        SUITES.unregister("t-bad")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and needle in err[0], err
+    if "table2" not in needle:
+        assert str(path) in err[0] or "--set" in err[0] or "unknown method" in err[0]
+
+
+@pytest.mark.parametrize("sets, needle", [
+    (["bcnd.epochs"], "must look like METHOD.FIELD=VALUE"),
+    (["epochs=3"], "must look like METHOD.FIELD=VALUE"),
+    (["bcnd.epoch=3"], "bcnd's config has no field 'epoch'"),
+    (["bcnd.epochs=many"], "epochs must be an integer"),
+    (["gail.env_steps=1000"], "has no gail variant"),
+    (["nope.x=1"], "unknown method 'nope'"),
+])
+def test_bad_set_is_one_line(sets, needle, capsys):
+    argv = ["run", "--suite", "smoke", "--dry-run"]
+    for s in sets:
+        argv += ["--set", s]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_set_values_parse_as_toml():
+    assert parse_set("bcnd.learning_rate=3e-4") == ("bcnd", "learning_rate", 3e-4)
+    assert parse_set("bcnd.hidden_sizes=[64, 64]") == ("bcnd", "hidden_sizes", [64, 64])
+    assert parse_set("bcnd.weight_norm=eta_lr") == ("bcnd", "weight_norm", "eta_lr")
+    suite = apply_sets(SUITES.spec("table2"), ["bcnd.epochs=50", "bcnd.hidden_sizes=[64, 64]"])
+    bcnd = [v for v in suite.variants if v.method == "bcnd"]
+    assert len(bcnd) == 4 and all(dict(v.overrides)["epochs"] == 50 for v in bcnd)
+    assert dict(bcnd[0].overrides)["hidden_sizes"] == (64, 64)
+    assert dict(bcnd[0].overrides)["n_members"] == 1  # the variant's own overrides stay
+    with pytest.raises(InputError):
+        apply_sets(SUITES.spec("smoke"), ["bcnd.epochs=-1"])
+
+
+def test_list_suites_says_where_file_suites_go():
+    from bench.catalog import listing
+
+    lines = listing("suites")
+    assert any(line.startswith("table2") for line in lines)
+    assert any("--suite path/to/suite.toml" in line for line in lines)
+
+
+def test_runner_resolve_accepts_a_file(tmp_path, unregister):
+    path = _write(tmp_path, GOOD.format(name="t-resolve"))
+    unregister.append("t-resolve")
+    profile, cells = runner.resolve(str(path), None, "label=BC")
+    assert profile.name == "smoke" and [c.label for c in cells] == ["BC"]
