@@ -16,6 +16,7 @@ Conventions (stated in every report):
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -160,71 +161,182 @@ def aggregate(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=columns)
 
 
+def interval_estimates(score_dict: dict[str, Any], func: Any, reps: int = 2000, seed: int = 0,
+                       confidence: float = 0.95) -> tuple[dict[str, float], dict[str, tuple]]:
+    """Point estimates and stratified-bootstrap CIs of ``func`` for every entry of
+    ``score_dict`` in one rliable call, seeded by ``seed``; the caller's global NumPy RNG
+    state is restored afterwards (parts of rliable draw from it).
+
+    Values are (runs, problems) matrices, or lists of them for a function of several
+    (the probability of improvement takes two).
+    """
+    import warnings
+
+    from rliable import library as rly
+
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            # arch (under rliable) deprecates RandomState seeding; it is still the only way in
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            points, intervals = rly.get_interval_estimates(
+                score_dict, func, reps=reps, confidence_interval_size=confidence,
+                random_state=np.random.RandomState(seed))
+    finally:
+        np.random.set_state(state)
+    return ({k: float(np.asarray(v).ravel()[0]) for k, v in points.items()},
+            {k: tuple(float(x) for x in np.asarray(v).reshape(2, -1)[:, 0])
+             for k, v in intervals.items()})
+
+
 def iqm_interval(matrix: np.ndarray, reps: int = 2000, seed: int = 0,
                  confidence: float = 0.95) -> tuple[float, float, float]:
-    """IQM of a (runs, problems) score matrix and its stratified-bootstrap CI (rliable).
+    """IQM of one (runs, problems) score matrix and its stratified-bootstrap CI (rliable).
 
     With a single run every bootstrap sample equals the data, so the CI collapses onto the
     point estimate (reported, and flagged by callers as degenerate).
     """
-    from rliable import library as rly
     from rliable import metrics
 
     matrix = np.asarray(matrix, dtype=float)
     if matrix.ndim != 2 or matrix.size == 0:
         raise ValueError(f"IQM needs a non-empty (runs, problems) matrix, got shape {matrix.shape}")
-    state = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        points, intervals = rly.get_interval_estimates(
-            {"x": matrix}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps,
-            confidence_interval_size=confidence)
-    finally:
-        np.random.set_state(state)
-    low, high = (float(v) for v in np.asarray(intervals["x"]).reshape(2, -1)[:, 0])
-    return float(np.asarray(points["x"]).ravel()[0]), low, high
+    points, cis = interval_estimates({"x": matrix}, lambda s: np.array([metrics.aggregate_iqm(s)]),
+                                     reps=reps, seed=seed, confidence=confidence)
+    return points["x"], cis["x"][0], cis["x"][1]
 
 
-def score_matrix(cells: pd.DataFrame) -> tuple[np.ndarray, bool]:
+def score_matrix(cells: pd.DataFrame, problems: list[tuple] | None = None
+                 ) -> tuple[np.ndarray, bool]:
     """(runs, problems) matrix of ``cells`` (columns = :data:`PROBLEM` groups, runs by seed).
 
+    ``problems`` fixes the columns (and their order); by default every problem of ``cells``.
     Problems with more runs than others are cut to the smallest run count (lowest seeds kept)
     because rliable needs a rectangular matrix; the flag says whether that happened.
     """
-    columns = [g.sort_values("seed")["score"].to_numpy(dtype=float)
-               for _, g in cells.groupby(PROBLEM, dropna=False, sort=True)]
+    groups = {key: g for key, g in cells.groupby(PROBLEM, dropna=False, sort=True)}
+    keys = problems if problems is not None else list(groups)
+    columns = [groups[k].sort_values("seed")["score"].to_numpy(dtype=float) for k in keys]
     runs = min(len(c) for c in columns)
     truncated = any(len(c) != runs for c in columns)
     return np.stack([c[:runs] for c in columns], axis=1), truncated
+
+
+def _task_groups(g: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    groups = [(task, tg) for task, tg in g.groupby("task", sort=True)]
+    if g["task"].nunique() > 1:
+        groups.append((ALL_TASKS, g))
+    return groups
+
+
+def _runs_note(runs: int, truncated: bool) -> str:
+    note = ("1 run: degenerate CI" if runs == 1
+            else "2 runs: IQM equals the mean, CI is rough" if runs == 2 else "")
+    if truncated:
+        note = "; ".join(filter(None, [note, f"problems cut to {runs} runs"]))
+    return note
 
 
 def iqm_table(frame: pd.DataFrame, reps: int = 2000, seed: int = 0,
               confidence: float = 0.95) -> pd.DataFrame:
     """IQM and CI per (suite, label, kind, task) and per (suite, label, kind) over all tasks.
 
-    Columns: suite, label, kind, task (``"all tasks"`` for the pooled row), runs, problems,
-    iqm, ci_low, ci_high, truncated, note. ``note`` says when there are too few runs for the
-    interval to mean much (1 run: degenerate; 2 runs: IQM is the plain mean).
+    One rliable call per suite estimates every (label, task) entry.  Columns: suite, label,
+    kind, task (``"all tasks"`` for the pooled row), runs, problems, iqm, ci_low, ci_high,
+    truncated, note. ``note`` says when there are too few runs for the interval to mean much
+    (1 run: degenerate; 2 runs: IQM is the plain mean).
     """
+    from rliable import metrics
+
     ok, _ = ok_cells(frame)
     rows = []
-    for key, g in ok.groupby(["suite", "label", "kind"], sort=True):
-        groups = [(task, tg) for task, tg in g.groupby("task", sort=True)]
-        if g["task"].nunique() > 1:
-            groups.append((ALL_TASKS, g))
-        for task, cells in groups:
-            matrix, truncated = score_matrix(cells)
-            iqm, low, high = iqm_interval(matrix, reps=reps, seed=seed, confidence=confidence)
-            runs = matrix.shape[0]
-            note = ("1 run: degenerate CI" if runs == 1
-                    else "2 runs: IQM equals the mean, CI is rough" if runs == 2 else "")
-            if truncated:
-                note = "; ".join(filter(None, [note, f"problems cut to {runs} runs"]))
-            rows.append({"suite": key[0], "label": key[1], "kind": key[2], "task": task,
-                         "runs": runs, "problems": matrix.shape[1], "iqm": iqm,
-                         "ci_low": low, "ci_high": high, "truncated": truncated, "note": note})
+    for suite, sg in ok.groupby("suite", sort=True):
+        entries, matrices = [], {}
+        for (label, kind), g in sg.groupby(["label", "kind"], sort=True):
+            for task, cells in _task_groups(g):
+                key = f"{len(entries)}"
+                matrices[key] = score_matrix(cells)
+                entries.append((key, label, kind, task))
+        points, cis = interval_estimates(
+            {k: m for k, (m, _) in matrices.items()},
+            lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps, seed=seed,
+            confidence=confidence)
+        for key, label, kind, task in entries:
+            matrix, truncated = matrices[key]
+            rows.append({"suite": suite, "label": label, "kind": kind, "task": task,
+                         "runs": matrix.shape[0], "problems": matrix.shape[1],
+                         "iqm": points[key], "ci_low": cis[key][0], "ci_high": cis[key][1],
+                         "truncated": truncated, "note": _runs_note(matrix.shape[0], truncated)})
     return pd.DataFrame(rows, columns=["suite", "label", "kind", "task", "runs", "problems",
                                        "iqm", "ci_low", "ci_high", "truncated", "note"])
+
+
+def improvement_table(frame: pd.DataFrame, reps: int = 2000, seed: int = 0,
+                      confidence: float = 0.95) -> pd.DataFrame:
+    """Probability of improvement P(X > Y) of each BCND variant X over every other method Y
+    (imitation methods of the same suite), per task and over all tasks, with CIs (rliable).
+
+    P(X > Y) is the chance that a run of X scores above a run of Y on a problem drawn at random
+    (ties count half), on the problems both have; one rliable call per suite.  Columns:
+    suite, label (X), versus (Y), task, problems, runs_x, runs_y, poi, ci_low, ci_high.
+    """
+    from rliable import metrics
+
+    ok, _ = ok_cells(frame)
+    ok = ok[ok["kind"] == "imitation"]
+    rows = []
+    for suite, sg in ok.groupby("suite", sort=True):
+        methods = sg.drop_duplicates("label").set_index("label")["method"]
+        xs = [lb for lb in methods.index if methods[lb] == "bcnd"]
+        entries, pairs = [], {}
+        for x in xs:
+            for y in methods.index:
+                if methods[y] == "bcnd":
+                    continue
+                for task, cells in _task_groups(sg[sg["label"].isin([x, y])]):
+                    cx, cy = cells[cells["label"] == x], cells[cells["label"] == y]
+                    common = sorted(set(map(tuple, cx[PROBLEM].itertuples(index=False)))
+                                    & set(map(tuple, cy[PROBLEM].itertuples(index=False))),
+                                    key=str)
+                    if not common:
+                        continue
+                    mx, _ = score_matrix(cx, common)
+                    my, _ = score_matrix(cy, common)
+                    key = f"{len(entries)}"
+                    pairs[key] = [mx, my]
+                    entries.append((key, x, y, task, len(common), mx.shape[0], my.shape[0]))
+        if not pairs:
+            continue
+        points, cis = interval_estimates(pairs, metrics.probability_of_improvement, reps=reps,
+                                         seed=seed, confidence=confidence)
+        for key, x, y, task, n_prob, rx, ry in entries:
+            rows.append({"suite": suite, "label": x, "versus": y, "task": task,
+                         "problems": n_prob, "runs_x": rx, "runs_y": ry, "poi": points[key],
+                         "ci_low": cis[key][0], "ci_high": cis[key][1]})
+    return pd.DataFrame(rows, columns=["suite", "label", "versus", "task", "problems", "runs_x",
+                                       "runs_y", "poi", "ci_low", "ci_high"])
+
+
+def performance_profiles(frame: pd.DataFrame, suite: str, taus: np.ndarray,
+                         reps: int = 2000, seed: int = 0
+                         ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{label: (fraction of runs scoring above each tau, its (2, len(taus)) CI)} over every
+    problem of the suite's imitation methods (rliable's score distributions, one call)."""
+    from rliable import library as rly
+
+    ok, _ = ok_cells(frame)
+    sub = ok[(ok["suite"] == suite) & (ok["kind"] == "imitation")]
+    scores = {label: score_matrix(g)[0] for label, g in sub.groupby("label", sort=True)}
+    if not scores:
+        return {}
+    state = np.random.get_state()  # create_performance_profile draws from the global RNG
+    np.random.seed(seed)
+    try:
+        dist, cis = rly.create_performance_profile(scores, taus, reps=reps)
+    finally:
+        np.random.set_state(state)
+    return {k: (np.asarray(dist[k]), np.asarray(cis[k])) for k in scores}
 
 
 def compute_table(frame: pd.DataFrame) -> pd.DataFrame:

@@ -7,6 +7,8 @@
   pair counts; log x axis.
 * bars (Table 2 ablation): one group per task, one bar per label with ±std error bars and the
   paper's values as black markers; drawn for ``table2`` and for any suite with neither curve.
+* performance profiles (rliable): the fraction of runs whose score exceeds tau, per label,
+  over every problem of the suite, with 95% stratified-bootstrap bands.
 
 Figures are built on :class:`matplotlib.figure.Figure` (no pyplot, no global backend change)
 and saved as PNG and PDF through a temporary file and a rename.
@@ -192,12 +194,37 @@ def _save(fig, out_dir: Path, stem: str, title: str) -> FigureFile:
     return FigureFile(title, png, pdf)
 
 
-def draw_figures(agg: pd.DataFrame, suite: str, out_dir: Path) -> list[FigureFile]:
-    """Every figure kind that ``suite``'s aggregated results have the axes for."""
+def profile_figure(profiles: dict[str, tuple[np.ndarray, np.ndarray]], taus: np.ndarray,
+                   suite: str, out_dir: Path) -> FigureFile | None:
+    """Performance profiles: the fraction of runs scoring above tau, with 95% CI bands."""
+    if len(profiles) < 2:
+        return None
+    fig, (ax,) = _grid(1, width=5.2, height=3.4)
+    colors = _palette(paper.label_order(set(profiles), suite))
+    for label in paper.label_order(set(profiles), suite):
+        frac, ci = profiles[label]
+        ax.plot(taus, frac, color=colors[label], label=label, lw=1.6)
+        ax.fill_between(taus, ci[0], ci[1], color=colors[label], alpha=0.15, lw=0)
+    ax.set_xlabel("normalised score tau")
+    ax.set_ylabel("fraction of runs with score > tau")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=7, frameon=False, loc="upper right")
+    return _save(fig, out_dir, f"{suite}_profiles",
+                 f"Performance profiles over every run and problem ({suite})")
+
+
+def draw_figures(agg: pd.DataFrame, suite: str, out_dir: Path,
+                 profiles: tuple[dict, np.ndarray] | None = None) -> list[FigureFile]:
+    """Every figure kind that ``suite``'s aggregated results have the axes for
+    (``profiles``: :func:`reports.aggregate.performance_profiles` output and its taus)."""
     out = [f for f in (curve_figure(agg, suite, "eps", out_dir),
                        curve_figure(agg, suite, "n_pairs", out_dir)) if f]
     if suite == "table2" or not out:
         bars = bar_figure(agg, suite, out_dir)
         if bars:
             out.append(bars)
+    if profiles is not None:
+        prof = profile_figure(profiles[0], profiles[1], suite, out_dir)
+        if prof:
+            out.append(prof)
     return out

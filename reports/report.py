@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from bench.core.errors import BenchError
@@ -42,6 +43,7 @@ class Report:
     cells: pd.DataFrame
     agg: pd.DataFrame
     iqm: pd.DataFrame
+    poi: pd.DataFrame
     compute: pd.DataFrame
     failed: pd.DataFrame
     suites: list[str]
@@ -99,6 +101,7 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
     suites = sorted(set(cells["suite"]))
     return Report(results_dir=results_dir, cells=cells, agg=agg,
                   iqm=agg_mod.iqm_table(cells, reps=reps, seed=seed),
+                  poi=agg_mod.improvement_table(cells, reps=reps, seed=seed),
                   compute=agg_mod.compute_table(cells), failed=agg_mod.failed_table(cells),
                   suites=suites, notes=notes)
 
@@ -110,6 +113,7 @@ def suite_tables(report: Report, suite: str) -> list[tables.Table]:
            tables.references_table(report.agg, suite),
            tables.information_table(report.agg, suite),
            tables.iqm_grid(report.iqm, suite),
+           tables.improvement_grid(report.poi, suite),
            tables.compute_grid(report.compute, suite),
            tables.failed_grid(report.failed, suite)]
     return [t for t in out if t is not None]
@@ -215,8 +219,11 @@ def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: b
     out_dir.mkdir(parents=True, exist_ok=True)
     figs: dict[str, list[FigureFile]] = {}
     if figures:
+        taus = np.linspace(0.0, 1.5, 61)
         for suite in report.suites:
-            figs[suite] = draw_figures(report.agg, suite, out_dir / "figures")
+            profiles = agg_mod.performance_profiles(report.cells, suite, taus, reps=reps,
+                                                    seed=seed)
+            figs[suite] = draw_figures(report.agg, suite, out_dir / "figures", (profiles, taus))
     written = []
     for name in names:
         path = out_dir / FILES[name]

@@ -352,6 +352,30 @@ def iqm_grid(iqm: pd.DataFrame, suite: str) -> Table:
     return Table("IQM [95% CI] per method and task", _frame(rows, ["label"], columns), notes)
 
 
+def improvement_grid(poi: pd.DataFrame, suite: str) -> Table | None:
+    """P(BCND variant > method) [95% CI] per task and over all tasks, or None without pairs."""
+    sub = poi[poi["suite"] == suite]
+    if sub.empty:
+        return None
+    tasks = paper.task_order(set(sub["task"]) - {ALL_TASKS}, suite)
+    columns: list[object] = [*tasks, *([ALL_TASKS] if (sub["task"] == ALL_TASKS).any() else [])]
+    order = paper.label_order(set(sub["label"]) | set(sub["versus"]), suite)
+    rows: dict[tuple[str, ...], dict[object, str]] = {}
+    for _, r in sorted(sub.iterrows(), key=lambda kv: (order.index(kv[1]["label"]),
+                                                        order.index(kv[1]["versus"]))):
+        rows.setdefault((r["label"], r["versus"]), {})[r["task"]] = (
+            f"{r['poi']:.2f} [{r['ci_low']:.2f}, {r['ci_high']:.2f}]")
+    notes = ["P(X > Y) = probability that a run of X scores above a run of Y on a problem "
+             "(task, noise, eps, pairs) drawn at random, ties counting half (rliable); "
+             "[95% stratified-bootstrap CI]. 0.5 = no difference; the paper's claim is "
+             "P(BCND > BC) > 0.5.",
+             "computed on the problems both methods have; runs per problem: "
+             + ", ".join(sorted({f"{a} vs {b}" for a, b in zip(sub["runs_x"], sub["runs_y"])}))
+             + "."]
+    return Table("Probability of improvement of BCND over each method",
+                 _frame(rows, ["X", "Y"], columns), notes)
+
+
 def _int(value: float) -> str:
     return MISSING if _nan(value) else f"{int(round(value)):,}"
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shutil
 import subprocess
 
@@ -192,8 +193,11 @@ def test_latex_and_csv(fig2_report) -> None:
     assert (out / "iqm.csv").is_file()
 
 
-@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
 def test_latex_compiles(fig2_report, tmp_path) -> None:
+    if shutil.which("pdflatex") is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must have pdflatex: .ci/run installs texlive-latex-recommended")
+        pytest.skip("pdflatex not installed (apt-get install texlive-latex-recommended)")
     _, out = fig2_report
     shutil.copytree(out, tmp_path / "r")
     run = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error",
@@ -326,3 +330,52 @@ def test_paper_transcription() -> None:
         avg, std = paper.TABLE2[(label, "Average")]
         assert np.mean(means) == pytest.approx(avg, abs=0.005)
         assert np.std(means, ddof=1) == pytest.approx(std, abs=0.004)
+
+
+def test_probability_of_improvement_by_hand(fig2_dir) -> None:
+    cells = build_report(fig2_dir, reps=REPS).cells
+    poi = aggregate.improvement_table(cells, reps=REPS, seed=0)
+    assert set(poi["label"]) == {"BCND"} and set(poi["versus"]) == {"BC-Single", "BC-Ensemble"}
+    rows = poi.set_index(["versus", "task"])
+    # every BCND run beats every BC-Single run on every problem
+    assert rows.loc[("BC-Single", aggregate.ALL_TASKS), "poi"] == pytest.approx(1.0)
+    # against BC-Ensemble (0.15 lower, seed offsets 0 and +-0.122): 8 of 9 run pairs win
+    for task in ("Hopper-v4", "Walker2d-v4", aggregate.ALL_TASKS):
+        assert rows.loc[("BC-Ensemble", task), "poi"] == pytest.approx(8 / 9)
+    assert (poi["ci_low"] <= poi["poi"] + 1e-12).all() and (poi["poi"] <= poi["ci_high"]).all()
+    assert rows.loc[("BC-Ensemble", aggregate.ALL_TASKS), "problems"] == 4
+
+
+def test_one_rliable_call_per_aggregate(fig2_dir, monkeypatch) -> None:
+    from rliable import library as rly
+
+    cells = build_report(fig2_dir, reps=REPS).cells
+    calls = []
+    real = rly.get_interval_estimates
+
+    def counting(score_dict, *args, **kwargs):
+        calls.append(len(score_dict))
+        return real(score_dict, *args, **kwargs)
+
+    monkeypatch.setattr(rly, "get_interval_estimates", counting)
+    iqm = aggregate.iqm_table(cells, reps=REPS)
+    assert calls == [len(iqm)]  # every (label, task) estimate in one call
+    calls.clear()
+    poi = aggregate.improvement_table(cells, reps=REPS)
+    assert calls == [len(poi)]
+
+
+def test_performance_profiles_and_their_figure(fig2_dir, fig2_report) -> None:
+    cells = build_report(fig2_dir, reps=REPS).cells
+    taus = np.linspace(0.0, 1.0, 11)
+    prof = aggregate.performance_profiles(cells, "fig2", taus, reps=REPS)
+    assert set(prof) == {"BC-Single", "BC-Ensemble", "BCND"}  # imitation methods only
+    frac, ci = prof["BCND"]
+    assert frac[0] == 1.0 and frac[-1] == 0.0 and np.all(np.diff(frac) <= 0)
+    assert ci.shape == (2, len(taus))
+    # fraction of BCND runs above 0.5: scores 0.5 + {-D, 0, D} + task - (eps - 0.1)
+    scores = [fig2_score("BCND", t, e, s) for t in TASKS for e in EPS for s in OFFSETS]
+    assert frac[5] == pytest.approx(np.mean(np.array(scores) > 0.5))
+    _, out = fig2_report
+    assert (out / "figures" / "fig2_profiles.png").is_file()
+    assert "Probability of improvement" in (out / "report.md").read_text()
