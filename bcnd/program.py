@@ -28,6 +28,7 @@ from typing import Any
 
 import torch
 
+from bcnd.bundles import AdamState, Ensemble, EpochBatches
 from bcnd.distributions import categorical_loss_grad, gaussian_loss_grad
 from bcnd.networks import mlp_backward, mlp_forward_train
 from bcnd.optim import fused_adam
@@ -68,59 +69,41 @@ def train_step(
 
 
 def epoch_shared(
-    obs: torch.Tensor,
-    acts: torch.Tensor,
-    coef: torch.Tensor,
-    coef_sum: torch.Tensor,
-    weights: list[torch.Tensor],
-    biases: list[torch.Tensor],
-    grad_weights: list[torch.Tensor],
-    grad_biases: list[torch.Tensor],
-    log_std: torch.Tensor | None,
-    grad_log_std: torch.Tensor | None,
-    params: list[torch.Tensor],
-    grads: list[torch.Tensor],
-    exp_avg: list[torch.Tensor],
-    exp_avg_sq: list[torch.Tensor],
-    adam_step: list[torch.Tensor],
-    lr: float,
-    beta1: float,
-    beta2: float,
-    eps: float,
+    batches: EpochBatches,
+    net: Ensemble,
+    adam: AdamState,
     tanh: bool,
     want_loss: bool,
     loss_sum: torch.Tensor,
 ) -> None:
     """All lockstep steps of one epoch, each followed by one fused Adam update of the buffer.
 
-    ``obs``, ``acts``, ``coef`` and ``coef_sum`` are stacked per step along dim 0 (as
-    ``_BatchedProgram._epoch_batches`` returns them). The Adam arguments are one-element lists
-    (:meth:`bcnd.optim.StackedAdam.fused_lists`): the buffer, its gradient, the two moments and
-    the fused kernel's 0-d step counter (incremented here); see
-    :func:`bcnd.optim.fused_adam` for why they arrive as lists. When ``want_loss``, each
-    step's per-member loss is added to ``loss_sum`` (E,).
+    The step counter ``adam.step[0]`` is incremented here. When ``want_loss``, each step's
+    per-member loss is added to ``loss_sum`` (E,).
     """
     # Per-step views taken in one call each, and a tensor 1 for the step counter: indexing and
     # wrapping a Python scalar cost a few microseconds per call, in a step of about 600.
-    steps = zip(obs.unbind(0), acts.unbind(0), coef.unbind(0), coef_sum.unbind(0))
-    one = torch.ones_like(adam_step[0])
+    steps = zip(batches.obs.unbind(0), batches.acts.unbind(0), batches.coef.unbind(0),
+                batches.coef_sum.unbind(0))
+    one = torch.ones_like(adam.step[0])
     for x, a, c, c_sum in steps:
         loss = train_step(
             x,
             a,
             c,
             c_sum,
-            weights,
-            biases,
-            grad_weights,
-            grad_biases,
-            log_std,
-            grad_log_std,
+            net.weights,
+            net.biases,
+            net.grad_weights,
+            net.grad_biases,
+            net.log_std,
+            net.grad_log_std,
             tanh,
             want_loss,
         )
-        adam_step[0].add_(one)
-        fused_adam(params, grads, exp_avg, exp_avg_sq, adam_step, lr, beta1, beta2, eps)
+        adam.step[0].add_(one)
+        fused_adam(adam.params, adam.grads, adam.exp_avg, adam.exp_avg_sq, adam.step, adam.lr,
+                   adam.beta1, adam.beta2, adam.eps)
         if loss is not None:
             loss_sum.add_(loss)
 

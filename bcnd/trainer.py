@@ -37,7 +37,14 @@ from bcnd.networks import StackedMLP
 from bcnd.optim import StackedAdam
 from bcnd.policy import EnsemblePolicy
 from bcnd.preprocessing import ObsStandardizer
-from bcnd.program import epoch_shared, scripted_epoch_shared, train_step
+from bcnd.program import (
+    AdamState,
+    Ensemble,
+    EpochBatches,
+    epoch_shared,
+    scripted_epoch_shared,
+    train_step,
+)
 from bcnd.spaces import ActionSpec
 from bcnd.stats import IterationStats
 from bcnd.subnormals import subnormals_flushed
@@ -409,18 +416,15 @@ class _BatchedProgram:
             if cfg.program == "script" and self.device.type == "cpu":
                 epoch_fn = scripted_epoch_shared() or epoch_shared
             adam_lists = opt.fused_lists()
+        ensemble = Ensemble(net.weights, net.biases, net.grad_weights, net.grad_biases,
+                            net.extra, net.grad_extra)
         for epoch in range(cfg.epochs):
             batches = self._epoch_batches()
             track = epoch == cfg.epochs - 1
             if epoch_fn is not None:
-                epoch_fn(
-                    *batches,
-                    net.weights, net.biases, net.grad_weights, net.grad_biases,
-                    net.extra, net.grad_extra,
-                    *adam_lists,
-                    float(self.lr_host[0]), opt.beta1, opt.beta2, opt.eps,
-                    tanh, track, loss_sum,
-                )  # fmt: skip
+                epoch_fn(EpochBatches(*batches), ensemble,
+                         AdamState(*adam_lists, float(self.lr_host[0]), opt.beta1, opt.beta2,
+                                   opt.eps), tanh, track, loss_sum)
             else:
                 step_scales = None
                 if not shared:

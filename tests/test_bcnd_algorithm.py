@@ -311,3 +311,36 @@ def test_k_old_above_k_trains_k_old_members_and_returns_k():
     assert policy.training_stats[0].member_grad_steps == 5 * 2
     with pytest.raises(ValueError):
         BCND(cfg, action_space=space).fit(obs[:4], acts[:4])  # fewer pairs than max(K, K_old)
+
+
+@pytest.mark.parametrize("changes", [
+    {"n_members": 3, "n_iterations": 3},
+    {"n_members": 3, "n_old_members": 1, "n_iterations": 3},
+    {"n_members": 1, "n_old_members": 3, "n_iterations": 2},
+    {"n_members": 3, "n_iterations": 3, "weight_norm": "none"},
+    {"n_members": 2, "n_iterations": 2, "split": "full"},
+    {"n_members": 3, "n_iterations": 2, "activation": "relu", "program": "eager"},
+], ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
+def test_fast_trainer_equals_the_readable_algorithm(changes):
+    """bcnd.trainer's batched program ends where bcnd.reference's plain loop ends."""
+    from bcnd.reference import fit_reference
+
+    obs, acts = _sine_data(n=400)
+    cfg = BCNDConfig(epochs=3, batch_size=64, hidden_sizes=(16, 16), seed=5,
+                     learning_rate=3e-3, flush_denormals=False, **changes)
+    fast = BCND(cfg, BOX1).fit(obs, acts)
+    ref = torch.stack([m.flat() for m in fit_reference(obs, acts, 1, True, cfg)])
+    torch.testing.assert_close(fast.params, ref, rtol=1e-5, atol=1e-6)
+
+
+def test_fast_trainer_equals_the_readable_algorithm_discrete():
+    from bcnd.reference import fit_reference
+
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(300, 3))
+    acts = (obs[:, 0] > 0).astype(np.int64) + (rng.random(300) < 0.3)
+    cfg = BCNDConfig(epochs=3, batch_size=32, hidden_sizes=(8,), seed=2, learning_rate=3e-3,
+                     flush_denormals=False, n_members=3, n_iterations=3)
+    fast = BCND(cfg, spaces.Discrete(3)).fit(obs, acts)
+    ref = torch.stack([m.flat() for m in fit_reference(obs, acts, 3, False, cfg)])
+    torch.testing.assert_close(fast.params, ref, rtol=1e-5, atol=1e-6)
