@@ -58,8 +58,6 @@ def _list(where: str, value: Any, kind: type | tuple[type, ...]) -> tuple:
 
 def load_suite_file(path: str | Path) -> Suite:
     """Read, validate and register the suite in ``path``; returns it."""
-    from bench.data.noise import NOISE
-    from bench.data.tasks import TASKS
     from bench.harness.methods import import_plugins
 
     path = Path(path)
@@ -86,6 +84,24 @@ def load_suite_file(path: str | Path) -> Suite:
         raise InputError(f"{at} name {name!r} is already a suite; pick another name")
     if "plugins" in raw:
         import_plugins(list(_list(f"{at} plugins", raw["plugins"], str)))
+    grid = _grid(raw, at)
+    variants = _variants(raw, at)
+    labels = [v.label for v in variants]
+    if len(set(labels)) != len(labels):
+        dup = next(lb for lb in labels if labels.count(lb) > 1)
+        raise InputError(f"{at} two variants share the label {dup!r}; labels name table rows")
+    suite = FileSuite(name, str(raw.get("description", f"suite file {path.name}")),
+                      tuple(variants), source=str(path), **grid)
+    SUITES.unregister(name)
+    SUITES.register(name, suite)
+    return suite
+
+
+def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
+    """The suite's coordinates (tasks, noises, eps, n_pairs), run count and profile."""
+    from bench.data.noise import NOISE
+    from bench.data.tasks import TASKS
+
     tasks = _list(f"{at} tasks", raw["tasks"], str)
     for t in tasks:
         if t not in TASKS:
@@ -109,6 +125,12 @@ def load_suite_file(path: str | Path) -> Suite:
     if profile not in PROFILES:
         raise InputError(f"{at} profile: unknown profile {profile!r} "
                          f"(known: {', '.join(PROFILES)})")
+    return {"tasks": tasks, "noises": noises, "eps": eps, "n_pairs": n_pairs, "seeds": seeds,
+            "default_profile": profile}
+
+
+def _variants(raw: dict[str, Any], at: str) -> list[Variant]:
+    """The ``[[variants]]`` tables as suite rows, overrides checked against each config."""
     if not isinstance(raw["variants"], list) or not raw["variants"]:
         raise InputError(f"{at} needs at least one [[variants]] table")
     variants = []
@@ -130,16 +152,7 @@ def load_suite_file(path: str | Path) -> Suite:
         if not isinstance(label, str) or not label:
             raise InputError(f"{where}.label must be a non-empty string")
         variants.append(Variant(method, label, tuple(sorted(overrides.items()))))
-    labels = [v.label for v in variants]
-    if len(set(labels)) != len(labels):
-        dup = next(lb for lb in labels if labels.count(lb) > 1)
-        raise InputError(f"{at} two variants share the label {dup!r}; labels name table rows")
-    suite = FileSuite(name, str(raw.get("description", f"suite file {path.name}")),
-                      tuple(variants), tasks, noises=noises, eps=eps, n_pairs=n_pairs,
-                      seeds=seeds, default_profile=profile, source=str(path))
-    SUITES.unregister(name)
-    SUITES.register(name, suite)
-    return suite
+    return variants
 
 
 @dataclasses.dataclass(frozen=True)
