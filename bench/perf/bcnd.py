@@ -431,6 +431,8 @@ def _print_table(r: dict[str, Any]) -> None:
     print(f"BCND throughput ({'quick' if r['quick'] else 'full'} run)")
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
+    # the last line, for scripts: the paper-scale fit's wall time
+    print(f"fit: {paper['wall_s']:.1f} s")
 
 
 def _sync(device: torch.device) -> None:

@@ -42,6 +42,7 @@ def run(task: str = "Hopper-v4", pairs: int = 50_000, n_envs: int = 16) -> dict:
     print(f"{task}: raw env {raw:,.0f} steps/s (random actions, 1 env, no policy) | "
           f"dataset build {build_rate:,.0f} pairs/s (PPO expert + noise, {n_envs} envs) | "
           f"ratio {build_rate / raw:.2f}")
+    print(f"build ratio to raw: {build_rate / raw:.3f}")  # the last line, for scripts
     return out
 
 
@@ -77,4 +78,7 @@ def run_eval(task: str = "Hopper-v4", episodes: int = 32, n_envs: int = 16) -> d
               f"{r.steps_per_second:,.0f} steps/s ({episodes} episodes of mean length "
               f"{np.mean(r.lengths):.0f}, {n_envs} envs, one batched policy call per step, "
               f"env creation included) | ratio {r.steps_per_second / raw:.2f}")
+    # the last line, for scripts
+    print(f"eval ratio to raw: expert {res.steps_per_second / raw:.3f}, "
+          f"ensemble {ens.steps_per_second / raw:.3f}")
     return out
