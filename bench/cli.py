@@ -161,6 +161,10 @@ def _cmd_perf(args: argparse.Namespace) -> None:
         from bench.perf import rates
 
         rates.run_eval(task=args.task, episodes=args.episodes)
+    elif args.what == "interaction":
+        from bench.perf import interaction
+
+        interaction.run(task=args.task, quick=args.quick, n_envs=args.envs)
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
@@ -229,11 +233,13 @@ def build_parser() -> argparse.ArgumentParser:
     da.set_defaults(func=_cmd_data)
 
     pf = sub.add_parser("perf", help="throughput benchmarks against peers / raw rates")
-    pf.add_argument("what", choices=["bcnd", "data", "eval"])
+    pf.add_argument("what", choices=["bcnd", "data", "eval", "interaction"])
     pf.add_argument("--quick", action="store_true")
     pf.add_argument("--task", default="Hopper-v4")
     pf.add_argument("--pairs", type=_positive_int, default=50_000)
     pf.add_argument("--episodes", type=_positive_int, default=64)
+    pf.add_argument("--envs", type=_positive_int, default=8,
+                    help="interaction: environments the rollout is split across")
     pf.set_defaults(func=_cmd_perf)
 
     run = sub.add_parser("run", help="run a suite of cells")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from bench.perf import bcnd as perf_bcnd
 
 
@@ -32,3 +34,13 @@ def test_perf_data_and_eval_end_with_their_ratios(capsys):
     words = last.replace(",", "").split()
     assert last.startswith("eval ratio to raw: expert ") and float(words[5]) > 0
     assert words[6] == "ensemble" and float(words[7]) > 0
+
+
+def test_perf_interaction_runs_and_ends_with_its_two_lines(capsys):
+    from bench.perf import interaction
+
+    r = interaction.run(task="Hopper-v4", quick=True, n_envs=2, rollout=256, pairs=400)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-2].startswith("speedup: ") and lines[-1].startswith("ratio to raw: ")
+    assert float(lines[-2].split()[1]) == pytest.approx(r["speedup"], abs=0.005)
+    assert r["env_steps"] == 1024 and r["one_env_steps_per_s"] > 0 and r["split_steps_per_s"] > 0
