@@ -69,15 +69,25 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
             "demonstrator_normalized": _float(ds.get("demonstrator_normalized")),
             **{k: _float(comp.get(k)) for k in _COMPUTE},
             "created": r.created, "git_commit": r.git_commit,
+            "config_key": _config_key(r.config),
             "error_type": str(err.get("type", "") or ""),
             "error_message": message.splitlines()[0] if message else "",
         })
     columns = ["cell_id", "suite", "profile", "method", "label", "kind", "task", "noise", "eps",
                "n_pairs", "seed", "status", "score", "score_deterministic",
                "score_stochastic", "x_distance", "stand_still", "n_episodes", "given", "dataset_id",
-               "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "error_type",
-               "error_message"]
+               "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "config_key",
+               "error_type", "error_message"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _config_key(config: dict) -> str:
+    """A record's method config without its seed: equal keys, same experiment."""
+    import hashlib
+    import json
+
+    body = {k: v for k, v in (config or {}).items() if k != "seed"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def _nanmean(values: pd.Series) -> float:
@@ -115,6 +125,16 @@ def ok_cells(frame: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
                      f"(e.g. {bad['cell_id'].iloc[0]}).")
     ok = ok[np.isfinite(ok["score"].astype(float))]
     ok = ok.sort_values("created", kind="stable")
+    # one config per setting: records of an older config under the same label are dropped
+    newest = ok.groupby(KEYS, dropna=False)["config_key"].transform("last")
+    other = ok["config_key"] != newest
+    if other.any():
+        first = ok[other].iloc[0]
+        notes.append(f"{int(other.sum())} record(s) share a label and setting with newer records "
+                     f"made under another config and were left out (e.g. {first['label']} on "
+                     f"{first['task']}); give different experiments different labels or "
+                     "results folders.")
+        ok = ok[~other]
     dup = ok.duplicated(subset=[*KEYS, "seed"], keep="last")
     if dup.any():
         notes.append(f"{int(dup.sum())} record(s) repeat a setting and seed; the newest of each "

@@ -38,7 +38,8 @@ def _module_name(path: Path) -> str:
 
 
 def _layer(module: str) -> str:
-    best = max((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len)
+    best = max((k for k in ALLOWED if module == k or module.startswith(k + ".")), key=len,
+               default="")
     return best
 
 
@@ -52,7 +53,9 @@ def project_imports() -> list[tuple[str, str, int]]:
                 targets: list[str] = []
                 if isinstance(node, ast.Import):
                     targets = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                elif isinstance(node, ast.ImportFrom) and node.level > 0:
+                    out.append((me, f"(relative import, line {node.lineno})", node.lineno))
+                elif isinstance(node, ast.ImportFrom) and node.module:
                     targets = [node.module]
                     if node.module in PACKAGES or node.module.count(".") == 1:
                         targets += [f"{node.module}.{a.name}" for a in node.names]
@@ -70,6 +73,9 @@ def _is_module(name: str) -> bool:
 def test_no_import_runs_against_the_layers():
     bad = []
     for me, target, line in project_imports():
+        if target.startswith("(relative import"):
+            bad.append(f"{me}:{line} uses a relative import; the rules read absolute ones")
+            continue
         if not _is_module(target):
             continue  # `from bench.core.errors import BenchError`: the module is what counts
         allowed = ALLOWED[_layer(me)]
@@ -82,7 +88,8 @@ def test_the_rules_see_every_module():
     names = {_module_name(p) for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")}
     assert {"bench.core.errors", "bench.data.datasets", "bench.harness.runner",
             "bench.perf.bcnd", "reports.report", "baselines.bc", "bcnd.trainer"} <= names
-    assert all(_layer(n) for n in names)
+    unplaced = [n for n in names if _layer(n) not in ALLOWED]
+    assert not unplaced
     flat = sorted(p.name for p in (REPO / "bench").glob("*.py"))
     assert flat == ["__init__.py", "catalog.py", "cli.py"]  # everything else lives in a layer
 

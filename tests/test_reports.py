@@ -379,3 +379,19 @@ def test_performance_profiles_and_their_figure(fig2_dir, fig2_report) -> None:
     _, out = fig2_report
     assert (out / "figures" / "fig2_profiles.png").is_file()
     assert "Probability of improvement" in (out / "report.md").read_text()
+
+
+def test_records_of_another_config_under_one_label_are_left_out(tmp_path) -> None:
+    import dataclasses as dc
+
+    old = make_record(suite="fig2", label="BCND", method="bcnd", task="Hopper-v4", seed=0,
+                      score=0.2)
+    new = dc.replace(make_record(suite="fig2", label="BCND", method="bcnd", task="Hopper-v4",
+                                 seed=1, score=0.6), config={"epochs": 50},
+                     created="2024-01-02T00:00:00")
+    for rec in (dc.replace(old, config={"epochs": 500}), new):
+        write_record(rec, tmp_path / "records")
+    report = build_report(tmp_path, reps=REPS)
+    row = report.agg[report.agg["label"] == "BCND"].iloc[0]
+    assert row["n"] == 1 and row["mean"] == pytest.approx(0.6)
+    assert any("made under another config" in n for n in report.notes)

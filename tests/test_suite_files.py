@@ -64,12 +64,14 @@ def test_file_suite_runs_end_to_end_with_set(tmp_path, unregister, capsys):
                    "--set", "bc-single.learning_rate=3e-4", "--results", str(out)])
     assert rc == 0, capsys.readouterr().err
     recs = {r.label: r for r in read_records(out)}
-    assert set(recs) == {"BC", "BCND(lr=3e-4)"} and all(r.status == "ok" for r in recs.values())
-    bcnd = recs["BCND(lr=3e-4)"]
+    assert set(recs) == {"BC [learning_rate=0.0003]", "BCND(lr=3e-4) [epochs=3]"}
+    assert all(r.status == "ok" for r in recs.values())
+    bcnd = recs["BCND(lr=3e-4) [epochs=3]"]
     assert bcnd.suite == "test-file-suite"
     assert bcnd.config["learning_rate"] == 3e-4 and bcnd.config["n_iterations"] == 2
     assert bcnd.config["epochs"] == 3  # --set on top of the profile's epochs
-    assert recs["BC"].config["learning_rate"] == 3e-4 and recs["BC"].config["epochs"] == 2
+    bc = recs["BC [learning_rate=0.0003]"]
+    assert bc.config["learning_rate"] == 3e-4 and bc.config["epochs"] == 2
     assert (out / "report" / "report.md").exists()
     # the same command again: everything is done, nothing stale
     assert cli.main(["run", "--suite", str(path), "--set", "bcnd.epochs=3", "--set",
@@ -107,8 +109,7 @@ def test_bad_suite_file_is_one_line(tmp_path, edit, needle, capsys):
         SUITES.unregister("t-bad")
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and needle in err[0], err
-    if "table2" not in needle:
-        assert str(path) in err[0] or "--set" in err[0] or "unknown method" in err[0]
+    assert str(path) in err[0]
 
 
 @pytest.mark.parametrize("sets, needle", [

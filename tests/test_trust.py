@@ -180,6 +180,26 @@ def test_train_writes_a_candidate_and_promote_swaps_the_expert(experts_copy):
     assert _tree_digest(old) == {k.replace(str(task.expert_dir), str(old)): v
                                  for k, v in shipped.items()}
     assert not list(experts_copy.glob(".*promote*"))
+    assert (task.expert_dir / "_checkpoints" / "model.zip").exists()  # `--resume` goes on
+
+    # a promotion whose last step fails keeps the replaced expert and says where
+    real = os.rename
+
+    def failing(src, dst, *a, **k):
+        if "previous-" in str(dst):
+            raise OSError(errno.EXDEV, os.strerror(errno.EXDEV))
+        return real(src, dst, *a, **k)
+
+    promoted = _tree_digest(task.expert_dir)
+    from unittest import mock
+
+    with mock.patch.object(experts.os, "rename", failing), \
+            pytest.raises(StorageError, match="the previous expert is kept in .*promote"):
+        experts.promote(task, "t1", n_episodes=3)
+    kept = next(experts_copy.glob(".*promote*"))
+    assert _tree_digest(kept) == {k.replace(str(task.expert_dir), str(kept)): v
+                                  for k, v in promoted.items()}
+    experts.verify_expert(task)  # the live folder is a whole expert
 
 
 def test_promote_refuses_before_writing(experts_copy):
@@ -227,19 +247,40 @@ def test_tampered_expert_is_refused_by_data_and_harness(experts_copy, own_store,
 
 
 def test_lock_refuses_a_live_holder_and_clears_a_dead_one(tmp_path, capsys):
+    from bench.harness.locks import ResultsLock
+
     (tmp_path / "records").mkdir()
     lock = tmp_path / ".lock"
-    lock.write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
-                                "purpose": "bench run", "since": "now"}))
-    with pytest.raises(LockError, match=f"in use by bench run \\(pid {os.getpid()}"):
-        runner.main(_args(results=str(tmp_path)))
+    with ResultsLock(tmp_path, purpose="bench run (a test's)"):
+        held = json.loads(lock.read_text())
+        assert held["pid"] == os.getpid() and held["host"] == socket.gethostname()
+        with pytest.raises(LockError, match=f"in use by bench run \\(a test's\\) \\(pid "
+                                            f"{os.getpid()} on"):
+            runner.main(_args(results=str(tmp_path)))
+    assert lock.read_text() == ""  # released: the file stays, naming nobody
     assert not list((tmp_path / "records").glob("*.json"))
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    lock.write_text(json.dumps({"pid": dead.pid, "host": socket.gethostname()}))
+    lock.write_text(json.dumps({"pid": dead.pid, "host": socket.gethostname()}))  # it died
     runner.main(_args(results=str(tmp_path)))
-    assert "removed the stale lock of pid" in capsys.readouterr().out
-    assert len(read_records(tmp_path)) == 3 and not lock.exists()
+    assert f"removed the stale lock of pid {dead.pid}" in capsys.readouterr().out
+    assert len(read_records(tmp_path)) == 3 and lock.read_text() == ""
+
+
+def test_a_dead_holders_lock_goes_to_one_run_only(tmp_path):
+    from bench.harness.locks import ResultsLock
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (tmp_path / ".lock").write_text(json.dumps({"pid": dead.pid, "host": "h"}))
+    first, second = ResultsLock(tmp_path), ResultsLock(tmp_path)
+    first.acquire()
+    try:
+        assert first.removed_stale["pid"] == dead.pid
+        with pytest.raises(LockError, match=f"pid {os.getpid()}"):
+            second.acquire()  # both saw the dead holder; only one may take over
+    finally:
+        first.release()
 
 
 def test_two_runs_on_one_folder(tmp_path):
@@ -255,6 +296,7 @@ def test_two_runs_on_one_folder(tmp_path):
         assert len(err) == 1 and "is in use by bench run" in err[0]
     else:  # the second started after the first finished: it found everything done
         assert any("3 already done" in o for _, o, _ in outs)
+    assert (tmp_path / ".lock").read_text() == ""
     names = sorted(p.name for p in (tmp_path / "records").iterdir())
     assert len(names) == 3 and all(n.endswith(".json") for n in names)
     assert len({read_record(tmp_path / "records" / n).cell_id for n in names}) == 3
@@ -309,10 +351,11 @@ def test_kill_during_record_write_then_resume(tmp_path):
     assert rc == -signal.SIGKILL
     rec_dir = tmp_path / "records"
     assert not list(rec_dir.glob("*.json"))  # no torn record
-    assert len(list(rec_dir.glob(".*.tmp"))) == 1 and (tmp_path / ".lock").exists()
+    assert len(list(rec_dir.glob(".*.tmp"))) == 1
+    assert json.loads((tmp_path / ".lock").read_text())["pid"]  # the killed run's name
     runner.main(_args(results=str(tmp_path)))
     assert len(read_records(tmp_path)) == 3
-    assert not list(rec_dir.glob(".*.tmp")) and not (tmp_path / ".lock").exists()
+    assert not list(rec_dir.glob(".*.tmp")) and (tmp_path / ".lock").read_text() == ""
 
 
 def test_truncated_or_edited_record_is_named(tmp_path, capsys):
@@ -350,7 +393,7 @@ def test_full_disk_while_writing_a_record(tmp_path, monkeypatch):
     with pytest.raises(StorageError, match="free some space"):
         runner.main(_args(results=str(tmp_path / "c")))
     assert list((tmp_path / "c" / "records").iterdir()) == []
-    assert not (tmp_path / "c" / ".lock").exists()
+    assert (tmp_path / "c" / ".lock").read_text() == ""  # released
 
 
 def test_full_disk_while_writing_a_dataset(own_store, monkeypatch):
@@ -513,3 +556,17 @@ def test_version_names_package_and_commit(capsys):
     out = capsys.readouterr().out
     assert out.startswith("noisy-il-bench 0.1.0 (git ") and out.strip().endswith(")")
     assert cli.main(["--version"]) == 0
+
+
+def test_a_torn_dataset_folder_is_built_again_and_force_replaces_whole(own_store):
+    from bench.data import datasets as D
+
+    spec = D.DatasetSpec("CartPole-v1", "uniform", 0.3, 300, seed=21)
+    ds = D.build(spec)
+    folder = D.dataset_dir(ds.dataset_id)
+    (folder / D.SIDECAR).unlink()  # as if a `--force` rebuild died half-way through
+    assert D.build(spec).checksum == ds.checksum and (folder / D.SIDECAR).exists()
+    again = D.build(spec, force=True)
+    assert again.checksum == ds.checksum
+    assert [m["dataset_id"] for m in D.list_datasets()] == [ds.dataset_id]
+    assert not list(own_store.glob(f"{D.TMP_PREFIX}*"))

@@ -8,6 +8,7 @@ a permission problem, an interrupt) removes its temporary file and raises
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import os
 import tempfile
@@ -85,3 +86,21 @@ def sweep_temp_files(folder: Path, older_than_s: float = 3600.0) -> int:
         except OSError:
             pass
     return n
+
+
+_RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+def exchange_paths(a: Path, b: Path) -> bool:
+    """Swap two paths in one atomic step (Linux renameat2); False where that is unsupported."""
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (AttributeError, OSError):
+        return False
+    at_fdcwd = -100
+    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the filesystem cannot exchange
+        return False
+    raise OSError(err, os.strerror(err), str(b))

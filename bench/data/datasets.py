@@ -19,6 +19,7 @@ import hashlib
 import json
 import os
 import shutil
+import socket
 import time
 import uuid
 import warnings
@@ -29,7 +30,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bench.core.atomic import atomic_write_text
+from bench.core.atomic import atomic_write_text, exchange_paths
 from bench.core.errors import DatasetError, InputError, StorageError
 from bench.core.provenance import package_versions
 from bench.data.experts import ExpertPolicy, load_expert
@@ -266,8 +267,8 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
     expert = load_expert(task)
     ds_id = spec.dataset_id(expert.sha256)
     final = dataset_dir(ds_id)
-    if final.exists() and not force:
-        return load(ds_id)
+    if (final / SIDECAR).exists() and not force:
+        return load(ds_id)  # a folder without its sidecar is a torn one: built again
     obs_space, act_space = task.spaces()
     episodes, eps_of, seconds = collect(spec, expert, n_envs)
     arrays = _flat_arrays(episodes, eps_of, isinstance(act_space, gym.spaces.Discrete))
@@ -304,7 +305,8 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
         "versions": package_versions(),
     }
     _sweep_abandoned_builds()
-    tmp_root = store_path() / f"{TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tag = f"{os.getpid()}@{socket.gethostname()}-{uuid.uuid4().hex[:8]}"
+    tmp_root = store_path() / f"{TMP_PREFIX}{tag}"  # pid and host: see the sweep below
     try:
         with _minari_root(tmp_root), warnings.catch_warnings():
             # minari nags about optional contact/permalink fields on every build
@@ -318,14 +320,16 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
         final.parent.mkdir(parents=True, exist_ok=True)
         ns_meta = tmp_root / NAMESPACE / "namespace_metadata.json"
         if ns_meta.exists() and not (store_path() / NAMESPACE / ns_meta.name).exists():
-            shutil.copy(ns_meta, store_path() / NAMESPACE / ns_meta.name)
-        if final.exists() and force:
-            shutil.rmtree(final)
+            atomic_write_text(store_path() / NAMESPACE / ns_meta.name, ns_meta.read_text())
+        if final.exists() and (force or not (final / SIDECAR).exists()):
+            # replace in one step where the filesystem can; the old copy lands in tmp_root
+            if not exchange_paths(tmp_root / ds_id, final):
+                shutil.rmtree(final)
         if not final.exists():
             try:
                 os.rename(tmp_root / ds_id, final)
             except OSError:
-                if not final.exists():  # not a concurrent build that finished first
+                if not (final / SIDECAR).exists():  # not a concurrent build finished first
                     raise
     except OSError as exc:
         raise StorageError(f"could not write dataset {ds_id} into {store_path()} "
@@ -350,12 +354,14 @@ def _pid_alive(pid: int) -> bool:
 
 
 def _sweep_abandoned_builds() -> int:
-    """Remove the temporary folders of builds whose process is gone (e.g. ``kill -9``)."""
+    """Remove the temporary folders of this host's builds whose process is gone (``kill -9``);
+    other hosts' builds on a shared store are left alone."""
     root = store_path()
+    host = socket.gethostname()
     n = 0
     for tmp in root.glob(f"{TMP_PREFIX}*") if root.is_dir() else []:
-        pid = tmp.name[len(TMP_PREFIX):].split("-")[0]
-        if pid.isdigit() and not _pid_alive(int(pid)):
+        pid, _, rest = tmp.name[len(TMP_PREFIX):].partition("@")
+        if rest.rsplit("-", 1)[0] == host and pid.isdigit() and not _pid_alive(int(pid)):
             shutil.rmtree(tmp, ignore_errors=True)
             n += 1
     return n

@@ -15,7 +15,6 @@ the previous expert is kept as the candidate ``previous-<time>``.
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import json
 import os
@@ -30,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from bench.core.atomic import atomic_write_text
+from bench.core.atomic import atomic_write_text, exchange_paths
 from bench.core.errors import ExpertError, InputError, StorageError
 from bench.core.provenance import package_versions
 from bench.data.expert_configs import PPO_CONFIGS
@@ -247,7 +246,7 @@ def check_train_args(task: Task, *, seed: int, timesteps: int | None, run: str,
     or in the shipped expert's ``_checkpoints`` (which then seeds the candidate).
     """
     if task.name not in PPO_CONFIGS:
-        raise InputError(f"no PPO settings for {task.name} in bench/expert_configs.py; add "
+        raise InputError(f"no PPO settings for {task.name} in bench/data/expert_configs.py; add "
                          "an entry there first")
     if timesteps is not None and (not isinstance(timesteps, int) or timesteps <= 0):
         raise InputError(f"--timesteps must be a positive number of env steps, got {timesteps}; "
@@ -418,24 +417,6 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
     return card
 
 
-_RENAME_EXCHANGE = 2  # linux/fs.h
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths in one atomic step (Linux renameat2); False where that is unsupported."""
-    try:
-        fn = ctypes.CDLL(None, use_errno=True).renameat2
-    except (AttributeError, OSError):
-        return False
-    at_fdcwd = -100
-    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the filesystem cannot exchange
-        return False
-    raise OSError(err, os.strerror(err), str(b))
-
-
 def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
     """Make candidate ``run`` the shipped expert of ``task``; returns its new card.
 
@@ -450,28 +431,39 @@ def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
         raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
                          f"train one with `bench experts train {task.name} --run {run}`")
     card = measure_card(task, src, n_episodes)
-    stage = task.expert_dir.parent / f".{task.name}.promote-{uuid.uuid4().hex[:8]}"
+    root = task.expert_dir.parent
+    stage = root / f".{task.name}.promote-{uuid.uuid4().hex[:8]}"
     live = task.expert_dir
+    backup = candidates_dir(task) / (time.strftime("previous-%Y%m%dT%H%M%SZ", time.gmtime())
+                                     + f"-{uuid.uuid4().hex[:6]}")
+    swapped = False
     try:
         stage.mkdir(parents=True)
         for name in SHIPPED_FILES:
             if name != "card.json" and (src / name).exists():
                 shutil.copy2(src / name, stage / name)
+        if (src / "_checkpoints").is_dir():  # so `--resume` continues the new expert
+            shutil.copytree(src / "_checkpoints", stage / "_checkpoints")
         atomic_write_text(stage / "card.json", json.dumps(card, indent=2, default=str))
-        backup = candidates_dir(task) / time.strftime("previous-%Y%m%dT%H%M%SZ", time.gmtime())
         backup.parent.mkdir(parents=True, exist_ok=True)
         if not live.exists():
             os.rename(stage, live)
-        elif _exchange(stage, live):
+            swapped = True
+        elif exchange_paths(stage, live):
+            swapped = True
             os.rename(stage, backup)  # stage now holds the replaced expert
         else:  # no atomic exchange here: two renames, the folder briefly absent
             os.rename(live, backup)
+            swapped = True
             os.rename(stage, live)
     except OSError as exc:
-        raise StorageError(f"could not promote {run!r} to {live} ({exc.strerror}); the shipped "
-                           "expert is unchanged unless this says otherwise") from None
+        where = (f"the previous expert is kept in {stage if stage.exists() else backup}"
+                 if swapped else "the shipped expert is unchanged")
+        raise StorageError(f"could not promote {run!r} to {live} ({exc.strerror}); {where}"
+                           ) from None
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        if not swapped:
+            shutil.rmtree(stage, ignore_errors=True)
     return card
 
 

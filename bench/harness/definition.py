@@ -104,12 +104,20 @@ def stale_reason(record: ResultRecord, current: dict[str, Any] | None = None) ->
     """
     if record.legacy or not record.definition:
         return "written before records carried their definition"
+    used = (record.dataset or {}).get("id")
+    if used and used != record.definition.get("dataset_id"):
+        return f"trained on {used}, not on the dataset its definition names"
     if current is None:
+        from bench.core.errors import BenchError
+        from bench.core.registry import UnknownNameError
+        from bench.harness.methods import import_plugins
+
         if record.profile not in PROFILES:
             return f"profile {record.profile!r} no longer exists"
         try:
+            import_plugins(record.plugins)
             current = cell_definition(record_cell(record), PROFILES.spec(record.profile))
-        except Exception as exc:  # noqa: BLE001 - a cell that cannot be defined is stale
+        except (BenchError, UnknownNameError) as exc:  # gone method, expert, task, plugin
             return f"its cell cannot be defined any more ({type(exc).__name__}: {exc})"
     diff = first_difference(record.definition, current)
     if diff:

@@ -15,13 +15,14 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from bench.core.errors import InputError
+from bench.core.errors import InputError, StaleRecordsError
 from bench.core.provenance import package_versions
 from bench.data.datasets import DatasetSpec, NoisyDataset, build, load
 from bench.data.evaluation import EVAL_BASE_SEED, evaluate, policy_act
 from bench.data.experts import verified_expert_hash
 from bench.data.tasks import get_task
 from bench.harness.access import method_input
+from bench.harness.definition import cell_definition
 from bench.harness.methods import Method, get_method, import_plugins
 from bench.harness.records import ResultRecord
 from bench.harness.suites import PROFILES, Cell, Profile
@@ -78,18 +79,18 @@ def _demonstrator(ds: NoisyDataset) -> dict:
             "demonstrator_normalized": None if ret is None else float(task.normalize(ret))}
 
 
-def _record(cell: Cell, job: Job, method: Method | None, status: str, **fields) -> ResultRecord:
+def _record(cell: Cell, job: Job, method: Method | None, status: str,
+            definition: dict | None = None, **fields) -> ResultRecord:
     if status == "ok":
-        from bench.harness.definition import cell_definition, definition_sha
+        from bench.harness.definition import definition_sha
 
-        definition = cell_definition(cell, PROFILES.spec(cell.profile))
         fields.update(definition=definition, definition_sha=definition_sha(definition))
     return ResultRecord(
         cell_id=cell.cell_id, suite=cell.suite, profile=cell.profile, method=cell.method,
         label=cell.label, kind=getattr(method, "kind", "imitation"), task=cell.task,
         noise=cell.noise, eps=cell.eps, n_pairs=cell.n_pairs, seed=cell.seed, status=status,
         config=method.config.to_dict() if method is not None else dict(cell.overrides),
-        versions=package_versions(), git_commit=job.git_commit,
+        versions=package_versions(), git_commit=job.git_commit, plugins=list(job.plugins),
         created=datetime.now(UTC).isoformat(timespec="seconds"), **fields)
 
 
@@ -133,11 +134,15 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
         method = make_method(cells[0], profile)
     except Exception as exc:  # noqa: BLE001 - recorded, the suite goes on
         return [_failed(c, job, None, exc) for c in cells]
-    loaded, inputs = [], []
+    loaded, inputs, definitions = [], [], []
     try:
         for cell in cells:
-            ds_id = dataset_id(cell)
+            # the definition is taken before any data is read, so a record always names
+            # the dataset and references it was really trained and scored with
+            definition = cell_definition(cell, profile)
+            ds_id = definition["dataset_id"]
             ds = (datasets or {}).get(ds_id) or load(ds_id)
+            definitions.append(definition)
             loaded.append(ds)
             inputs.append(method_input(ds, method.needs, seed=cell.seed,
                                        env_step_budget=profile.env_steps))
@@ -150,7 +155,7 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
         return [_failed(c, job, method, exc, _demonstrator(d)) for c, d in zip(cells, loaded)]
     fit_wall = (time.perf_counter() - start) / len(cells)
     records = []
-    for cell, ds, fit in zip(cells, loaded, fits):
+    for cell, ds, fit, definition in zip(cells, loaded, fits, definitions):
         task = get_task(cell.task)
         try:
             # both acting protocols on the same seeded episodes; the score is the first
@@ -159,8 +164,11 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             sto = evaluate(task, policy_act(fit.policy, deterministic=False),
                            profile.eval_episodes, base_seed=EVAL_BASE_SEED)
             eval_wall = ev.wall_s + sto.wall_s
+            if definition != cell_definition(cell, profile):  # e.g. a promote mid-run
+                raise StaleRecordsError(f"the definition of {cell.cell_id} changed while it "
+                                        "ran (expert or card replaced?); rerun the suite")
             records.append(_record(
-                cell, job, method, "ok", dataset=_demonstrator(ds),
+                cell, job, method, "ok", definition, dataset=_demonstrator(ds),
                 given=sorted(method.needs), returns=list(ev.returns),
                 normalized=_normalized(task, ev.returns),
                 stochastic={"returns": list(sto.returns),

@@ -1,16 +1,21 @@
-"""One ``bench run`` per results folder: a lock file holding the owner's pid and host.
+"""One ``bench run`` per results folder: an advisory ``flock`` on ``<folder>/.lock``.
 
-The lock is created with ``O_CREAT | O_EXCL``, so of two runs started together exactly one
-gets it; the other refuses with one line naming the holder.  A lock whose process is gone
-(``kill -9``, a crash, a reboot) is *stale*: the next run on the same host removes it and
-goes on, and says so.  A lock held from another host is never removed automatically.
+The kernel holds the lock for the life of the holder's open file, so a run that ends in any
+way (``kill -9`` included) releases it, and of two runs started together exactly one gets it.
+The file also names the holder (pid, host, start time, command) for the refusal's message; it
+is never deleted, only emptied on release, so no run can lock a file another run has just
+unlinked.  A run that finds the name of a process that is gone says it takes the lock over.
+(``flock`` is per host on a local filesystem; results folders shared over NFS rely on the
+server's lock support.)
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import socket
+import sys
 import time
 from pathlib import Path
 
@@ -19,70 +24,63 @@ from bench.core.errors import LockError
 LOCK_NAME = ".lock"
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    return True
-
-
 class ResultsLock:
-    """Context manager holding ``<folder>/.lock`` for the duration of a run."""
+    """Context manager holding ``<folder>/.lock`` for the duration of a run.
+
+    ``removed_stale`` is the previous holder's record when it was a process that no longer
+    holds the lock (it died without releasing), else None.
+    """
 
     def __init__(self, folder: Path, purpose: str = "bench run") -> None:
         self.path = Path(folder) / LOCK_NAME
         self.purpose = purpose
         self.removed_stale: dict | None = None
+        self._fd: int | None = None
 
-    def _holder(self) -> dict:
+    def _read(self, fd: int) -> dict:
         try:
-            return json.loads(self.path.read_text())
-        except (OSError, ValueError):
+            os.lseek(fd, 0, os.SEEK_SET)
+            holder = json.loads(os.read(fd, 4096).decode() or "{}")
+        except (OSError, ValueError, UnicodeDecodeError):
             return {}
+        return holder if isinstance(holder, dict) else {}
 
     def acquire(self) -> None:
-        me = {"pid": os.getpid(), "host": socket.gethostname(), "purpose": self.purpose,
-              "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        for _ in range(50):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self._holder()
-                pid, host = holder.get("pid"), holder.get("host")
-                if not holder:  # being written right now, or an empty leftover
-                    age = time.time() - self.path.stat().st_mtime if self.path.exists() else 0
-                    if age > 10:
-                        self._remove_stale(holder)
-                    else:
-                        time.sleep(0.2)
-                    continue
-                if host == me["host"] and isinstance(pid, int) and not _alive(pid):
-                    self._remove_stale(holder)
-                    continue
-                raise LockError(
-                    f"results folder {self.path.parent} is in use by {holder.get('purpose')} "
-                    f"(pid {pid} on {host}, since {holder.get('since')}); wait for it to "
-                    "finish or pass another --results folder (if that process is gone, "
-                    f"delete {self.path})") from None
-            with os.fdopen(fd, "w") as fh:
-                json.dump(me, fh)
-            return
-        raise LockError(f"could not take the lock {self.path}; delete it if no run is using "
-                        "the folder")
-
-    def _remove_stale(self, holder: dict) -> None:
         try:
-            self.path.unlink()
-            self.removed_stale = holder
-        except FileNotFoundError:
-            pass
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise LockError(f"cannot open the lock {self.path} ({exc.strerror}); pass a "
+                            "writable --results folder") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = self._read(fd)
+            os.close(fd)
+            raise LockError(
+                f"results folder {self.path.parent} is in use by "
+                f"{holder.get('purpose', 'another bench run')} (pid {holder.get('pid', '?')} on "
+                f"{holder.get('host', '?')}, since {holder.get('since', '?')}); wait for it to "
+                "finish or pass another --results folder") from None
+        previous = self._read(fd)
+        if previous.get("pid"):
+            self.removed_stale = previous  # it named a holder, yet nobody held the lock
+        me = {"pid": os.getpid(), "host": socket.gethostname(), "purpose": self.purpose,
+              "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+              "command": " ".join(sys.argv)[:300]}
+        os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
+        os.write(fd, json.dumps(me).encode())
+        self._fd = fd
 
     def release(self) -> None:
-        if self._holder().get("pid") == os.getpid():
-            self.path.unlink(missing_ok=True)
+        if self._fd is None:
+            return
+        try:
+            os.ftruncate(self._fd, 0)  # no holder named; the file itself stays
+        finally:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
 
     def __enter__(self) -> ResultsLock:
         self.acquire()

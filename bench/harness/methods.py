@@ -1,7 +1,8 @@
 """The method registry and the thin base class every method implements.
 
-A method is one module in ``baselines/`` (or a third-party package exposing a
-``noisyil.methods`` entry point) that defines a :class:`Method` subclass and registers it::
+A method is one module that defines a :class:`Method` subclass and registers it (the built-in
+ones live in ``baselines/`` and are listed by name in :data:`BUILTIN_METHODS`; other packages
+use a ``noisyil.methods`` entry point, suite files their ``plugins``)::
 
     @register_method
     class MyMethod(Method):

@@ -50,6 +50,7 @@ class ResultRecord:
             references; see :mod:`bench.harness.definition`); a record is reused only while its
             cell's current definition is the same.
         definition_sha: SHA-256 of ``definition`` in canonical JSON.
+        plugins: modules imported to register the method (a suite file's ``plugins``).
         stochastic: the same evaluation episodes with actions sampled from the learned
             policy: {"returns", "normalized"} (empty for methods without a stochastic policy).
         episodes: per-episode diagnostics on the deterministic run ("lengths" and, for the
@@ -83,6 +84,7 @@ class ResultRecord:
     error: dict[str, str] | None = None
     definition: dict[str, Any] = field(default_factory=dict)
     definition_sha: str = ""
+    plugins: list[str] = field(default_factory=list)
     stochastic: dict[str, Any] = field(default_factory=dict)
     episodes: dict[str, Any] = field(default_factory=dict)
     schema: str = SCHEMA

@@ -145,11 +145,6 @@ def stored_records(records_dir: Path) -> dict[str, ResultRecord]:
     return out
 
 
-def finished_ids(records_dir: Path) -> set[str]:
-    """Cell ids with an ``ok`` record (whatever their definition)."""
-    return {cid for cid, rec in stored_records(records_dir).items() if rec.status == "ok"}
-
-
 def split_done(cells: list[Cell], profile: Profile, stored: dict[str, ResultRecord]
                ) -> tuple[list[Cell], list[Cell], dict[str, str]]:
     """(done, pending, {cell id: stale reason}); stale cells are among the pending ones."""

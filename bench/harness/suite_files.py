@@ -238,7 +238,8 @@ def parse_set(expr: str) -> tuple[str, str, Any]:
 
 
 def apply_sets(suite: Suite, sets: list[str]) -> Suite:
-    """``suite`` with ``--set`` overrides merged into every variant of the named methods."""
+    """``suite`` with ``--set`` overrides merged into every variant of the named methods, whose
+    labels gain the overrides (``BCND [epochs=50]``)."""
     if not sets:
         return suite
     changes: dict[str, dict[str, Any]] = {}
@@ -254,8 +255,11 @@ def apply_sets(suite: Suite, sets: list[str]) -> Suite:
     variants = []
     for v in suite.variants:
         if v.method in changes:
-            merged = {**dict(v.overrides),
-                      **check_overrides(v.method, changes[v.method], f"--set {v.method}")}
-            v = dataclasses.replace(v, overrides=tuple(sorted(merged.items())))
+            checked = check_overrides(v.method, changes[v.method], f"--set {v.method}")
+            merged = {**dict(v.overrides), **checked}
+            # the label says what was set, so report rows never merge with the plain runs
+            tag = ", ".join(f"{k}={val}" for k, val in sorted(checked.items()))
+            v = dataclasses.replace(v, label=f"{v.label} [{tag}]",
+                                    overrides=tuple(sorted(merged.items())))
         variants.append(v)
     return dataclasses.replace(suite, variants=tuple(variants))
