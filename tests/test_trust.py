@@ -283,6 +283,25 @@ def test_a_dead_holders_lock_goes_to_one_run_only(tmp_path):
         first.release()
 
 
+def test_a_live_process_named_in_the_lock_is_respected(tmp_path):
+    """A holder that locked the way older versions did (by naming itself) keeps the folder."""
+    from bench.harness.locks import ResultsLock
+
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (tmp_path / ".lock").write_text(json.dumps({"pid": live.pid,
+                                                    "host": socket.gethostname()}))
+        with pytest.raises(LockError, match=f"pid {live.pid} .* which is still running"):
+            ResultsLock(tmp_path).acquire()
+    finally:
+        live.kill()
+        live.wait()
+    lock = ResultsLock(tmp_path)
+    lock.acquire()  # gone now: taken over
+    assert lock.removed_stale["pid"] == live.pid
+    lock.release()
+
+
 def test_two_runs_on_one_folder(tmp_path):
     cmd = [sys.executable, "-m", "bench.cli", "run", "--suite", "smoke", "--no-report",
            "--results", str(tmp_path)]

@@ -24,6 +24,16 @@ from bench.core.errors import LockError
 LOCK_NAME = ".lock"
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
 class ResultsLock:
     """Context manager holding ``<folder>/.lock`` for the duration of a run.
 
@@ -62,8 +72,19 @@ class ResultsLock:
                 f"{holder.get('host', '?')}, since {holder.get('since', '?')}); wait for it to "
                 "finish or pass another --results folder") from None
         previous = self._read(fd)
-        if previous.get("pid"):
-            self.removed_stale = previous  # it named a holder, yet nobody held the lock
+        pid, host = previous.get("pid"), previous.get("host")
+        if (isinstance(pid, int) and pid != os.getpid() and host == socket.gethostname()
+                and _alive(pid)):
+            # named, alive, yet not holding the flock: a run of an older version (which
+            # locked by creating the file), or an unrelated process that reused the pid
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+            raise LockError(
+                f"results folder {self.path.parent} is named as in use by pid {pid} on {host} "
+                f"(since {previous.get('since', '?')}), which is still running; wait for it, or "
+                f"if that process is not a bench run, empty {self.path}")
+        if pid:
+            self.removed_stale = previous  # it named a holder that is gone
         me = {"pid": os.getpid(), "host": socket.gethostname(), "purpose": self.purpose,
               "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "command": " ".join(sys.argv)[:300]}
