@@ -75,6 +75,7 @@ from bench.data.sb3_parts import ACTIVATIONS, vec_normalize_obs
 from bench.harness.methods import FitResult, Info, Method, MethodConfig, MethodInput
 
 HORIZONS = ("variable", "fixed")
+LR_SCHEDULES = ("constant", "linear")
 PAPER_EPOCHS = 500  # the paper profile's BC epochs: the yardstick of scaled pre-training budgets
 
 
@@ -110,6 +111,14 @@ class InteractionConfig(MethodConfig):
         clip_obs: ``VecNormalize`` observation clip.
         ppo_*: SB3 PPO arguments (see above); ``ppo_net_arch`` is the hidden widths of both
             the actor and the critic, ``ppo_activation`` ``"tanh"`` or ``"relu"``.
+        ppo_lr_schedule: ``"constant"`` (SB3's default, today's) or ``"linear"``: the learning
+            rate decays linearly to 0 over the env-step budget, as the DRIL repository's PPO
+            does (``--use-linear-lr-decay``), for every learn call of the run.
+        ppo_clip_range_vf: SB3's value-function clip (None: unclipped, SB3's default). The DRIL
+            repository clips with PPO's 0.2 and takes the max of the clipped and unclipped
+            losses; SB3 uses the clipped one alone (a named deviation).
+        reward_clip: ``VecNormalize``'s clip of the normalised reward (its default 10); the
+            DRIL repository's GAIL does not clip (set a large value).
     """
 
     env_steps: int = 1_000_000
@@ -131,6 +140,9 @@ class InteractionConfig(MethodConfig):
     ppo_net_arch: tuple[int, ...] = (64, 64)
     ppo_activation: str = "tanh"
     ppo_log_std_init: float = 0.0
+    ppo_lr_schedule: str = "constant"
+    ppo_clip_range_vf: float | None = None
+    reward_clip: float = 10.0
 
     def __post_init__(self) -> None:
         # JSON round trips turn tuples into lists; keep the config hashable.
@@ -140,6 +152,9 @@ class InteractionConfig(MethodConfig):
                 object.__setattr__(self, f.name, tuple(value))
         if self.horizon not in HORIZONS:
             raise ValueError(f"horizon must be one of {HORIZONS}, got {self.horizon!r}")
+        if self.ppo_lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"ppo_lr_schedule must be one of {LR_SCHEDULES}, "
+                             f"got {self.ppo_lr_schedule!r}")
         if self.ppo_activation not in ACTIVATIONS:
             raise ValueError(f"ppo_activation must be one of {sorted(ACTIVATIONS)}, "
                              f"got {self.ppo_activation!r}")
@@ -277,7 +292,22 @@ def reward_venv(venv: VecEnv, reward_fn: Callable, cfg: InteractionConfig) -> Ve
 def normalizer(venv: VecEnv, cfg: InteractionConfig) -> VecNormalize:
     """The policy-side ``VecNormalize`` (a pass-through when both flags are off)."""
     return VecNormalize(venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward,
-                        clip_obs=cfg.clip_obs, gamma=cfg.ppo_gamma)
+                        clip_obs=cfg.clip_obs, clip_reward=cfg.reward_clip, gamma=cfg.ppo_gamma)
+
+
+class BudgetLinearDecay:
+    """A learning rate falling linearly from ``lr`` to 0 over ``budget`` env steps of ``model``.
+
+    SB3's own progress counter restarts at every ``learn`` call, and the GAIL family calls
+    ``learn`` once per rollout, so the decay reads the model's step count instead.
+    """
+
+    def __init__(self, lr: float, budget: int) -> None:
+        self.lr, self.budget, self.model = float(lr), max(int(budget), 1), None
+
+    def __call__(self, progress_remaining: float) -> float:
+        done = self.model.num_timesteps if self.model is not None else 0
+        return self.lr * max(0.0, 1.0 - done / self.budget)
 
 
 def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
@@ -285,16 +315,22 @@ def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
     """SB3 PPO with ``cfg``'s settings on ``venv`` (seeded: torch, numpy, action space, env)."""
     act = ACTIVATIONS[cfg.ppo_activation]
     arch = list(cfg.ppo_net_arch)
-    return cls(
+    lr: Any = cfg.ppo_learning_rate
+    if cfg.ppo_lr_schedule == "linear":
+        lr = BudgetLinearDecay(cfg.ppo_learning_rate, sched.env_steps)
+    model = cls(
         "MlpPolicy", venv, n_steps=sched.n_steps,
         batch_size=min(cfg.ppo_batch_size, sched.rollout), n_epochs=cfg.ppo_n_epochs,
-        learning_rate=cfg.ppo_learning_rate, gamma=cfg.ppo_gamma,
+        learning_rate=lr, gamma=cfg.ppo_gamma,
         gae_lambda=cfg.ppo_gae_lambda, clip_range=cfg.ppo_clip_range,
-        ent_coef=cfg.ppo_ent_coef, vf_coef=cfg.ppo_vf_coef,
+        ent_coef=cfg.ppo_ent_coef, vf_coef=cfg.ppo_vf_coef, clip_range_vf=cfg.ppo_clip_range_vf,
         max_grad_norm=cfg.ppo_max_grad_norm,
         policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), activation_fn=act,
                            log_std_init=cfg.ppo_log_std_init),
         seed=seed, device="cpu", verbose=0, **extra)
+    if isinstance(lr, BudgetLinearDecay):
+        lr.model = model
+    return model
 
 
 def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable, *,
@@ -482,7 +518,15 @@ class AdversarialConfig(InteractionConfig):
             by the rollout and the demonstrations available (the reference updates on a
             whole iteration's agent samples against as many demonstration samples).
         n_disc_updates_per_round: discriminator steps after each PPO rollout (reference: one
-            per policy iteration).
+            per policy iteration); used when ``disc_epochs`` is 0.
+        disc_input_norm: imitation's ``RunningNorm`` on the discriminator's (s, a) inputs
+            (True, imitation's default); False feeds raw observations and actions, as the
+            DRIL repository's discriminator sees them.
+        disc_epochs: when > 0, each round trains the discriminator for this many passes over
+            the rollout's agent samples in minibatches of ``demo_batch_size`` (each step
+            draws its agent samples at random from the rollout, imitation's replay buffer);
+            the first ``disc_warmup_rounds`` rounds take ``disc_warmup_epochs`` passes
+            (DRIL repository: 5 epochs, 10 in the first 10 updates, minibatch 128).
     """
 
     disc_hidden: tuple[int, ...] = (100, 100)
@@ -490,6 +534,10 @@ class AdversarialConfig(InteractionConfig):
     disc_lr: float = 1e-3
     demo_batch_size: int = 2048
     n_disc_updates_per_round: int = 1
+    disc_input_norm: bool = True
+    disc_epochs: int = 0
+    disc_warmup_rounds: int = 0
+    disc_warmup_epochs: int = 0
 
 
 @dataclass
@@ -571,8 +619,17 @@ def basic_reward_net(cfg: AdversarialConfig, data: MethodInput):
     if cfg.disc_activation not in ACTIVATIONS:
         raise ValueError(f"disc_activation must be one of {sorted(ACTIVATIONS)}")
     return BasicRewardNet(data.observation_space, data.action_space,
-                          normalize_input_layer=RunningNorm, hid_sizes=list(cfg.disc_hidden),
+                          normalize_input_layer=RunningNorm if cfg.disc_input_norm else None,
+                          hid_sizes=list(cfg.disc_hidden),
                           activation=ACTIVATIONS[cfg.disc_activation])
+
+
+def disc_updates(cfg: AdversarialConfig, round_index: int, rollout: int, batch: int) -> int:
+    """Discriminator steps after rollout ``round_index`` (see :class:`AdversarialConfig`)."""
+    if cfg.disc_epochs <= 0:
+        return cfg.n_disc_updates_per_round
+    epochs = cfg.disc_warmup_epochs if round_index < cfg.disc_warmup_rounds else cfg.disc_epochs
+    return epochs * max(1, rollout // batch)
 
 
 def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: Any,
@@ -601,9 +658,9 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
         # the policy sees normalised observations; the discriminator's buffer stays raw
         ppo.set_env(normalizer(trainer.venv_train, cfg))
         disc_losses = []
-        for _ in range(sched.n_rounds):
+        for r in range(sched.n_rounds):
             trainer.train_gen(sched.rollout)
-            for _ in range(cfg.n_disc_updates_per_round):
+            for _ in range(disc_updates(cfg, r, sched.rollout, batch)):
                 with networks.training(trainer.reward_train):
                     disc_losses.append(trainer.train_disc()["disc_loss"])
     used = check_budget(ppo.num_timesteps, budget)

@@ -458,3 +458,82 @@ def test_every_method_end_to_end_on_hopper(tmp_path):
 def test_every_method_end_to_end_on_cartpole(tmp_path):
     """Discrete actions through the same path."""
     _check_records(_run_suite("CartPole-v1", tmp_path, 25))
+
+
+# --------------------------------------------------------------------------------------------
+# GAIL as the paper ran it (the DRIL repository's options)
+
+
+def test_table1_has_gail_as_the_paper_ran_it_and_imitations():
+    from bench.harness.suites import PAPER_GAIL
+
+    rows = {v.label: v for v in SUITES.spec("table1").variants}
+    assert rows["GAIL"].method == rows["GAIL(imitation)"].method == "gail"
+    assert dict(rows["GAIL"].overrides) == dict(PAPER_GAIL) and not rows["GAIL(imitation)"].overrides
+    load_methods()
+    cfg = METHODS.spec("gail").configure(PROFILES.spec("paper"), dict(PAPER_GAIL))
+    assert (cfg.reward, cfg.grad_penalty, cfg.disc_hidden, cfg.normalize_obs) == (
+        "logit", 10.0, (10, 10), False)
+    with pytest.raises(ValueError, match="reward must be one of"):
+        METHODS.spec("gail").Config(reward="log")
+
+
+def test_disc_schedule_warms_up_then_settles():
+    from baselines.gail import GAILConfig
+
+    cfg = GAILConfig(disc_epochs=5, disc_warmup_rounds=10, disc_warmup_epochs=10,
+                     demo_batch_size=128)
+    assert [ia.disc_updates(cfg, r, 2048, 128) for r in (0, 9, 10, 50)] == [160, 160, 80, 80]
+    assert ia.disc_updates(GAILConfig(), 3, 2048, 2048) == 1  # imitation's schedule
+
+
+def test_linear_lr_decay_follows_the_whole_budget():
+    decay = ia.BudgetLinearDecay(3e-4, 1000)
+
+    class Model:
+        num_timesteps = 0
+
+    decay.model = Model()
+    assert decay(1.0) == pytest.approx(3e-4)
+    Model.num_timesteps = 250
+    assert decay(0.123) == pytest.approx(2.25e-4)  # SB3's own progress is ignored
+    Model.num_timesteps = 2000
+    assert decay(0.0) == 0.0
+
+
+def test_gradient_penalty_is_zero_for_a_unit_slope_and_positive_otherwise():
+    from baselines.gail import gradient_penalty
+
+    class Linear:
+        def __init__(self, scale):
+            self.scale = scale
+
+        def __call__(self, s, a, ns, d):  # |grad| = scale * sqrt(2) over (s, a) in R^2
+            return self.scale * (s[:, 0] + a[:, 0])
+
+    gen = torch.Generator().manual_seed(0)
+    half = {"state": torch.randn(8, 1), "action": torch.randn(8, 1),
+            "next_state": torch.zeros(8, 1), "done": torch.zeros(8)}
+    other = {k: v + 1 for k, v in half.items()}
+    unit = gradient_penalty(Linear(1 / np.sqrt(2)), half, other, None, None, gen)
+    steep = gradient_penalty(Linear(3.0), half, other, None, None, gen)
+    assert float(unit) == pytest.approx(0.0, abs=1e-10)
+    assert float(steep) == pytest.approx((3 * np.sqrt(2) - 1) ** 2, rel=1e-5)
+
+
+def test_paper_gail_fits_with_the_logit_reward(hopper_ds):
+    from bench.harness.access import method_input
+    from bench.harness.suites import PAPER_GAIL
+
+    load_methods()
+    cls = METHODS.spec("gail")
+    cfg = cls.configure(PROFILES.spec("smoke"), {**dict(PAPER_GAIL), "disc_warmup_rounds": 0,
+                                                 "disc_epochs": 1})
+    res = cls(cfg).fit(method_input(hopper_ds, cls.needs, seed=0, env_step_budget=2048))
+    assert res.env_steps == 2048 and res.info["reward"] == "logit"
+    # one round, one pass of minibatches of 128 over the 2048-step rollout
+    assert res.info["rounds"] == 1 and res.info["demo_batch_size"] == 128
+    assert res.grad_steps == 2 * 32 + 16  # PPO (2 epochs x 32 minibatches) + 16 disc steps
+    assert np.isfinite(res.info["disc_loss_last"])
+    acts = res.policy.act(hopper_ds.observations[:5].astype(np.float32))
+    assert acts.shape == (5, 3) and np.all(np.abs(acts) <= 1)

@@ -145,6 +145,17 @@ class Suite:
         return out
 
 
+#: ``gail``'s options that make it the DRIL repository's GAIL, which the paper ran (see
+#: ``baselines/gail.py``): Table 1's "GAIL" row; "GAIL(imitation)" keeps the library defaults
+PAPER_GAIL: tuple[tuple[str, Any], ...] = (
+    ("reward", "logit"), ("grad_penalty", 10.0),
+    ("disc_hidden", (10, 10)), ("disc_activation", "tanh"), ("disc_lr", 1e-3),
+    ("disc_input_norm", False), ("demo_batch_size", 128), ("disc_epochs", 5),
+    ("disc_warmup_rounds", 10), ("disc_warmup_epochs", 10),
+    ("normalize_obs", False), ("normalize_reward", True), ("reward_clip", 1e9),
+    ("ppo_lr_schedule", "linear"), ("ppo_clip_range_vf", 0.2),
+)
+
 MUJOCO = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4", "Ant-v4")
 DISCRETE = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v2")
 BC_FAMILY = (Variant("bc-single", "BC-Single"), Variant("bc-ensemble", "BC-Ensemble"),
@@ -180,7 +191,8 @@ for _s in [
     Suite("table1", "Table 1: pooled data (10,000 pairs at each eps in 0, 0.05, ..., 1), "
           "interaction baselines vs BCND",
           (Variant("ic-gail", "IC-GAIL"), Variant("2iwil", "2IWIL"), Variant("t-rex", "T-REX"),
-           Variant("gail", "GAIL"), Variant("dril", "DRIL"), Variant("bcnd", "BCND")),
+           Variant("gail", "GAIL", PAPER_GAIL), Variant("gail", "GAIL(imitation)"),
+           Variant("dril", "DRIL"), Variant("bcnd", "BCND")),
           ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,)),
     Suite("quickstart", "README main job: HalfCheetah, uniform noise, three eps, BC-Single / "
           "BC-Ensemble / BCND, N=20,000, quick profile",
