@@ -51,6 +51,11 @@ IC-GAIL
     levels at eps = 0, mean r ~ 0.05) alpha sits at its 0.7 floor.
 
 Both use the shared GAIL plumbing (``WeightedGAIL``: imitation's trainer with this loss).
+
+Budget on Hopper: the reference (kristery/Imitation-Learning-from-Imperfect-Demonstration)
+runs TRPO with 5,000 env steps per iteration for 500 iterations by its script's default
+(2.5M steps) and 5,000 in its README (25M); our ``paper`` profile gives PPO 1M env steps
+(``quick`` 200k).  TRPO is not used: SB3-contrib is not a dependency (a named deviation).
 """
 
 from __future__ import annotations

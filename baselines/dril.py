@@ -8,8 +8,10 @@ over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
    reference's ``sample_w_replace``), 2 x 512 ReLU, Adam 2.5e-4, minibatch 100 (reference
    values), trained with the project's batched trainer (``bcnd``; a Gaussian head with a
    state-independent std, whose mean fit is the reference's MSE regression up to a per-dim
-   scale).  Epochs: ``ensemble_epochs`` (the reference runs up to 2,001 with early stopping
-   on a held-out split; we spend a fixed, profile-scaled number).
+   scale).  Epochs: ``ensemble_epochs``, a fixed, profile-scaled number (100 under the
+   ``paper`` profile).  The reference trains the ensemble for a fixed 2,001 epochs with no
+   early stopping (only its BC warm start stops early: patience 20 on an 80/20 split): a
+   named deviation, for compute.
 2. Disagreement cost at the agent's (s, a): the variance over members of their prediction
    projected on the action, ``c(s, a) = a^T Cov_k[mu_k(s)] a`` with member means and the
    action clipped to the bounds and the sample covariance (ddof 1), as the reference
@@ -24,7 +26,12 @@ over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
    PPO minibatch step takes one BC minibatch step (its own Adam, reset after the warm start,
    as the reference's ``bc_update`` with ``num_dril_bc_train_epoch`` = 1).  The reference
    does not normalise observations (``use_obs_norm`` off), so ``normalize_obs`` defaults
-   to False here.
+   to False here.  The reference's PPO decays its learning rate linearly and clips the value
+   loss: ``ppo_lr_schedule="linear"`` and ``ppo_clip_range_vf=0.2`` give that (SB3's clip
+   takes the clipped loss alone); the defaults stay SB3's constant rate and unclipped loss.
+
+Budget on Hopper: the reference runs DRIL for 20M env steps; our ``paper`` profile gives 1M
+(``quick`` 200k), as to every interaction method of Table 1.
 """
 
 from __future__ import annotations

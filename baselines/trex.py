@@ -24,6 +24,9 @@ command is the setting used) carry over; its code does not.
 Deliberate fix: the reference's normalised reward wrapper sums every member into ``r_hats``
 but returns ``r_hat / len(models)``, i.e. the LAST member's reward divided by the ensemble
 size: effectively a single model.  We use the ensemble average it intended.
+
+Budget on Hopper: the reference trains PPO on the learned reward for 1M env steps, in 5 runs
+(seeds); our ``paper`` profile gives one 1M-step run per seed (``quick`` 200k).
 """
 
 from __future__ import annotations

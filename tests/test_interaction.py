@@ -469,7 +469,8 @@ def test_table1_has_gail_as_the_paper_ran_it_and_imitations():
 
     rows = {v.label: v for v in SUITES.spec("table1").variants}
     assert rows["GAIL"].method == rows["GAIL(imitation)"].method == "gail"
-    assert dict(rows["GAIL"].overrides) == dict(PAPER_GAIL) and not rows["GAIL(imitation)"].overrides
+    assert dict(rows["GAIL"].overrides) == dict(PAPER_GAIL)
+    assert not rows["GAIL(imitation)"].overrides
     load_methods()
     cfg = METHODS.spec("gail").configure(PROFILES.spec("paper"), dict(PAPER_GAIL))
     assert (cfg.reward, cfg.grad_penalty, cfg.disc_hidden, cfg.normalize_obs) == (
