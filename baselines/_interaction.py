@@ -117,8 +117,8 @@ class InteractionConfig(MethodConfig):
         ppo_clip_range_vf: SB3's value-function clip (None: unclipped, SB3's default). The DRIL
             repository clips with PPO's 0.2 and takes the max of the clipped and unclipped
             losses; SB3 uses the clipped one alone (a named deviation).
-        reward_clip: ``VecNormalize``'s clip of the normalised reward (its default 10); the
-            DRIL repository's GAIL does not clip (set a large value).
+        vecnorm_reward_clip: ``VecNormalize``'s clip of the normalised reward (its default
+            10); the DRIL repository's GAIL does not clip (set a large value).
     """
 
     env_steps: int = 1_000_000
@@ -142,7 +142,7 @@ class InteractionConfig(MethodConfig):
     ppo_log_std_init: float = 0.0
     ppo_lr_schedule: str = "constant"
     ppo_clip_range_vf: float | None = None
-    reward_clip: float = 10.0
+    vecnorm_reward_clip: float = 10.0
 
     def __post_init__(self) -> None:
         # JSON round trips turn tuples into lists; keep the config hashable.
@@ -292,7 +292,8 @@ def reward_venv(venv: VecEnv, reward_fn: Callable, cfg: InteractionConfig) -> Ve
 def normalizer(venv: VecEnv, cfg: InteractionConfig) -> VecNormalize:
     """The policy-side ``VecNormalize`` (a pass-through when both flags are off)."""
     return VecNormalize(venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward,
-                        clip_obs=cfg.clip_obs, clip_reward=cfg.reward_clip, gamma=cfg.ppo_gamma)
+                        clip_obs=cfg.clip_obs, clip_reward=cfg.vecnorm_reward_clip,
+                        gamma=cfg.ppo_gamma)
 
 
 class BudgetLinearDecay:

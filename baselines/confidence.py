@@ -106,7 +106,7 @@ class ConfidenceClassifier(torch.nn.Module):
 
 
 def cu_risk(logits_c: torch.Tensor, conf: torch.Tensor, logits_u: torch.Tensor, beta: float,
-            upper: bool, non_negative: bool = True) -> torch.Tensor:
+            upper: bool, non_negative: bool = True, per_pair: bool = True) -> torch.Tensor:
     """The unbiased confidence/unlabelled risk of Wu et al. with the logistic loss.
 
     Args:
@@ -116,15 +116,23 @@ def cu_risk(logits_c: torch.Tensor, conf: torch.Tensor, logits_u: torch.Tensor, 
         upper: True when most labelled pairs are confident (mean r > 0.5): the positive
             class risk is then the one estimated through the unlabelled data.
         non_negative: clamp each class risk at 0 (the non-negative correction).
+        per_pair: weight each labelled pair's loss by its own confidence (True, ours); False
+            is the reference code's ``SoftMarginLoss``, which averages the loss over the batch
+            before the confidence weighting, so each term is mean(w) * mean(l) and the
+            classifier cannot use the per-pair labels (it settles near the prior).
     """
     softplus = torch.nn.functional.softplus
     l_pos, l_neg = softplus(-logits_c), softplus(logits_c)  # l(f, +1), l(f, -1)
+
+    def weighted(w: torch.Tensor, loss: torch.Tensor) -> torch.Tensor:
+        return (w * loss).mean() if per_pair else w.mean() * loss.mean()
+
     if upper:
-        neg = ((1.0 - conf) * l_neg).mean()
-        pos = ((conf - beta) * l_pos).mean() + beta * softplus(-logits_u).mean()
+        neg = weighted(1.0 - conf, l_neg)
+        pos = weighted(conf - beta, l_pos) + beta * softplus(-logits_u).mean()
     else:
-        pos = (conf * l_pos).mean()
-        neg = ((1.0 - beta - conf) * l_neg).mean() + beta * softplus(logits_u).mean()
+        pos = weighted(conf, l_pos)
+        neg = weighted(1.0 - beta - conf, l_neg) + beta * softplus(logits_u).mean()
     if non_negative:
         return torch.clamp(pos, min=0.0) + torch.clamp(neg, min=0.0)
     return pos + neg
@@ -143,8 +151,8 @@ class ClassifierResult:
 def train_confidence_classifier(features: np.ndarray, conf: np.ndarray, labelled: np.ndarray,
                                 *, steps: int, seed: int, lr: float = 3e-4,
                                 batch_size: int = 128, hidden: int = 40,
-                                dropout: float = 0.5, standardize: bool = True
-                                ) -> ClassifierResult:
+                                dropout: float = 0.5, standardize: bool = True,
+                                per_pair: bool = True) -> ClassifierResult:
     """Fit :class:`ConfidenceClassifier` with :func:`cu_risk` (2IWIL step 1 and 2).
 
     Args:
@@ -177,7 +185,7 @@ def train_confidence_classifier(features: np.ndarray, conf: np.ndarray, labelled
     for _ in range(int(steps)):
         ic = torch.randint(n_c, (b_c,), generator=gen)
         iu = torch.randint(n_u, (b_u,), generator=gen)
-        risk = cu_risk(model(xc[ic]), rc[ic], model(xu[iu]), beta, upper)
+        risk = cu_risk(model(xc[ic]), rc[ic], model(xu[iu]), beta, upper, per_pair=per_pair)
         opt.zero_grad()
         risk.backward()
         opt.step()
@@ -204,6 +212,10 @@ class IWILConfig(AdversarialConfig):
         classifier_hidden: hidden width (reference 40), two tanh layers.
         classifier_dropout: dropout after each hidden layer (reference 0.5).
         classifier_standardize: standardise the (s, a) inputs (ours; the reference: raw).
+        classifier_loss: ``"per_pair"`` (ours: each labelled pair's loss weighted by its
+            confidence) or ``"reference"`` (the reference code's batch-averaged
+            ``SoftMarginLoss`` before the weighting; see :func:`cu_risk`).  Table 1's 2IWIL row
+            runs the reference value, with raw inputs.
     """
 
     classifier_steps: int = CLASSIFIER_STEPS_PAPER
@@ -212,6 +224,13 @@ class IWILConfig(AdversarialConfig):
     classifier_hidden: int = 40
     classifier_dropout: float = 0.5
     classifier_standardize: bool = True
+    classifier_loss: str = "per_pair"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.classifier_loss not in ("per_pair", "reference"):
+            raise ValueError(f"classifier_loss must be 'per_pair' or 'reference', got "
+                             f"{self.classifier_loss!r}")
 
 
 def _agent_term(gen: dict, coef: float) -> DiscTerm:
@@ -239,7 +258,8 @@ class TwoIWIL(InteractionMethod):
             feats, data.confidence, data.labelled, steps=cfg.classifier_steps, seed=data.seed,
             lr=cfg.classifier_lr, batch_size=cfg.classifier_batch_size,
             hidden=cfg.classifier_hidden, dropout=cfg.classifier_dropout,
-            standardize=cfg.classifier_standardize)
+            standardize=cfg.classifier_standardize,
+            per_pair=cfg.classifier_loss == "per_pair")
         conf = clf.confidence
         z = float(conf.mean())
         if z <= 0:

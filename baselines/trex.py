@@ -68,7 +68,10 @@ class TREXConfig(InteractionConfig):
         valid_fraction: held-out share of the pairs (0.2).
         standardize_obs: standardise the reward nets' inputs (ours).
         reward_clip: clip of each member's std-normalised reward (10).
-        ctrl_coeff: control penalty on ||a||^2 (0.1).
+        ctrl_coeff: control penalty on ||a||^2 (0.1), on the clipped actions the environment
+            received (the reference penalises the unclipped ones: a named deviation).
+        reward_ensemble: ``"mean"`` (ours: the average of the members' normalised rewards) or
+            ``"last_over_n"`` (the reference's wrapper: the last member's divided by n).
     """
 
     n_models: int = 5
@@ -84,7 +87,14 @@ class TREXConfig(InteractionConfig):
     standardize_obs: bool = True
     reward_clip: float = 10.0
     ctrl_coeff: float = 0.1
+    reward_ensemble: str = "mean"
     normalize_reward: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.reward_ensemble not in ("mean", "last_over_n"):
+            raise ValueError(f"reward_ensemble must be 'mean' or 'last_over_n', got "
+                             f"{self.reward_ensemble!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -309,9 +319,15 @@ class TREXReward:
     post-step observation, minus the control penalty."""
 
     def __init__(self, ensemble: RewardEnsemble, action_space: gym.Space, clip: float,
-                 ctrl_coeff: float) -> None:
-        """One running std per member (updated on every batch of agent transitions)."""
+                 ctrl_coeff: float, combine: str = "mean") -> None:
+        """One running std per member (updated on every batch of agent transitions).
+
+        ``combine``: ``"mean"`` averages the members (ours, a documented fix);
+        ``"last_over_n"`` is the reference wrapper's: the last member's reward divided by the
+        ensemble size, which makes the control penalty weigh n times more.
+        """
         self.ensemble = ensemble
+        self.combine = combine
         self.rms = [RunningMeanStd(shape=()) for _ in ensemble.nets]
         self.clip = float(clip)
         self.ctrl_coeff = float(ctrl_coeff) if isinstance(action_space, gym.spaces.Box) else 0.0
@@ -324,7 +340,10 @@ class TREXReward:
         for k, rms in enumerate(self.rms):
             rms.update(r[k])
             out += np.clip(r[k] / np.sqrt(rms.var + 1e-8), -self.clip, self.clip)
-        out /= len(self.rms)  # the ensemble average (the reference returns one member)
+        if self.combine == "last_over_n":
+            k = len(self.rms) - 1
+            out = np.clip(r[k] / np.sqrt(self.rms[k].var + 1e-8), -self.clip, self.clip)
+        out /= len(self.rms)  # the average, or (reference) the last member / n
         if self.ctrl_coeff:
             a = np.asarray(acts, np.float64).reshape(len(out), -1)
             out -= self.ctrl_coeff * (a ** 2).sum(1)
@@ -348,7 +367,8 @@ class TREX(InteractionMethod):
         cfg = self.config
         ens, stats = fit_reward_ensemble(data.observations, data.episode_starts, data.ranking,
                                          cfg, data.seed)
-        reward = TREXReward(ens, data.action_space, cfg.reward_clip, cfg.ctrl_coeff)
+        reward = TREXReward(ens, data.action_space, cfg.reward_clip, cfg.ctrl_coeff,
+                            cfg.reward_ensemble)
         res = run_ppo_on_reward(cfg, data, reward)
         reward_steps = cfg.n_models * cfg.train_steps
         return dataclasses.replace(res, grad_steps=res.grad_steps + reward_steps,

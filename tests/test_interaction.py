@@ -538,3 +538,37 @@ def test_paper_gail_fits_with_the_logit_reward(hopper_ds):
     assert np.isfinite(res.info["disc_loss_last"])
     acts = res.policy.act(hopper_ds.observations[:5].astype(np.float32))
     assert acts.shape == (5, 3) and np.all(np.abs(acts) <= 1)
+
+
+def test_reference_options_of_2iwil_and_trex():
+    from baselines.confidence import cu_risk
+    from baselines.trex import TREXReward
+
+    conf = torch.tensor([1.0, 0.0, 1.0, 0.0])
+    logits = torch.tensor([2.0, -1.0, 0.5, 3.0])
+    lu = torch.zeros(3)
+    ours = cu_risk(logits, conf, lu, 0.5, upper=False, non_negative=False)
+    ref = cu_risk(logits, conf, lu, 0.5, upper=False, non_negative=False, per_pair=False)
+    sp = torch.nn.functional.softplus
+    # reference: mean(conf) * mean(l(f, +1)) + mean(1 - beta - conf) * mean(l(f, -1)) + ...
+    expect = (conf.mean() * sp(-logits).mean() + (0.5 - conf).mean() * sp(logits).mean()
+              + 0.5 * sp(lu).mean())
+    assert float(ref) == pytest.approx(float(expect)) and float(ours) != pytest.approx(float(ref))
+
+    class Ens:  # three members with constant rewards 1, 2, 3
+        nets = [0, 1, 2]
+
+        def member_rewards(self, obs):
+            return np.array([[1.0] * len(obs), [2.0] * len(obs), [3.0] * len(obs)])
+
+    box = gym.spaces.Box(-1, 1, (1,))
+    obs, acts = np.zeros((4, 2)), np.full((4, 1), 0.5)
+    mean = TREXReward(Ens(), box, 10.0, 0.0)(obs, acts, obs, None)
+    last = TREXReward(Ens(), box, 10.0, 0.0, "last_over_n")(obs, acts, obs, None)
+    # each member's running std of a constant is ~0: normalised rewards clip at +10
+    assert np.allclose(mean, 10.0) and np.allclose(last, 10.0 / 3)
+    from bench.harness.suites import PAPER_2IWIL, PAPER_DRIL
+
+    rows = {v.label: dict(v.overrides) for v in SUITES.spec("table1").variants}
+    assert rows["2IWIL"] == dict(PAPER_2IWIL) and rows["DRIL"] == dict(PAPER_DRIL)
+    assert rows["T-REX"] == {}  # our ensemble average stays the row; the reference is an option

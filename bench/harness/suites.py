@@ -152,9 +152,16 @@ PAPER_GAIL: tuple[tuple[str, Any], ...] = (
     ("disc_hidden", (10, 10)), ("disc_activation", "tanh"), ("disc_lr", 1e-3),
     ("disc_input_norm", False), ("demo_batch_size", 128), ("disc_epochs", 5),
     ("disc_warmup_rounds", 10), ("disc_warmup_epochs", 10),
-    ("normalize_obs", False), ("normalize_reward", True), ("reward_clip", 1e9),
+    ("normalize_obs", False), ("normalize_reward", True), ("vecnorm_reward_clip", 1e9),
     ("ppo_lr_schedule", "linear"), ("ppo_clip_range_vf", 0.2),
 )
+
+#: 2IWIL's classifier as the reference code trains it (batch-averaged loss, raw inputs)
+PAPER_2IWIL: tuple[tuple[str, Any], ...] = (("classifier_loss", "reference"),
+                                           ("classifier_standardize", False))
+#: DRIL's PPO as the reference runs it (linear lr decay, clipped value loss)
+PAPER_DRIL: tuple[tuple[str, Any], ...] = (("ppo_lr_schedule", "linear"),
+                                          ("ppo_clip_range_vf", 0.2))
 
 MUJOCO = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4", "Ant-v4")
 DISCRETE = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v2")
@@ -190,9 +197,10 @@ for _s in [
           BC_FAMILY, DISCRETE, eps=EPS_GRID),
     Suite("table1", "Table 1: pooled data (10,000 pairs at each eps in 0, 0.05, ..., 1), "
           "interaction baselines vs BCND",
-          (Variant("ic-gail", "IC-GAIL"), Variant("2iwil", "2IWIL"), Variant("t-rex", "T-REX"),
+          (Variant("ic-gail", "IC-GAIL"), Variant("2iwil", "2IWIL", PAPER_2IWIL),
+           Variant("t-rex", "T-REX"),
            Variant("gail", "GAIL", PAPER_GAIL), Variant("gail", "GAIL(imitation)"),
-           Variant("dril", "DRIL"), Variant("bcnd", "BCND")),
+           Variant("dril", "DRIL", PAPER_DRIL), Variant("bcnd", "BCND")),
           ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,)),
     Suite("quickstart", "README main job: HalfCheetah, uniform noise, three eps, BC-Single / "
           "BC-Ensemble / BCND, N=20,000, quick profile",
