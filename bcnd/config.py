@@ -13,7 +13,7 @@ from typing import Any
 
 import torch
 
-SPLITS = ("disjoint", "full")
+SPLITS = ("disjoint", "full", "bootstrap")
 WEIGHT_NORMS = ("eta", "none", "batch_mean", "eta_lr")
 ACTIVATIONS = ("tanh", "relu")
 PROGRAMS = ("script", "eager")
@@ -42,7 +42,9 @@ class BCNDConfig:
         epochs: passes over each member's own split per iteration (paper: 500). An epoch is
             one shuffled pass in minibatches of ``batch_size``; the last minibatch may be short.
         split: ``"disjoint"`` splits D into K disjoint sets, one per member (Algorithm 1, line
-            3); ``"full"`` trains every member on all of D (BC-Ensemble, BC-Single).
+            3); ``"full"`` trains every member on all of D (BC-Ensemble, BC-Single);
+            ``"bootstrap"`` gives each member its own resample of D with replacement, |D|
+            pairs (a reading of what makes the paper's BC-Ensemble differ from BC-Single).
         weight_norm: how the per-pair weight R(s,a) = pi_old(a|s) is scaled (App. A.5's eta):
 
             * ``"eta"`` (default): per-state normalisation w(s,a) = pi_old(a|s) * eta(s) with

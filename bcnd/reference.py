@@ -119,6 +119,8 @@ def fit_reference(obs: np.ndarray, acts: np.ndarray, action_dim: int, box: bool,
     perm = torch.randperm(n, generator=gen)
     if cfg.split == "disjoint":  # line 3; each part sorted, so its order is its set's alone
         splits = [p.sort().values for p in torch.tensor_split(perm, k)]
+    elif cfg.split == "bootstrap":  # each member: |D| pairs drawn with replacement
+        splits = [torch.randint(n, (n,), generator=gen).sort().values for _ in range(k)]
     else:
         splits = [torch.arange(n)] * k
     sizes = (x_all.shape[1], *cfg.hidden_sizes, action_dim)

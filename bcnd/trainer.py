@@ -244,6 +244,9 @@ class _BatchedProgram:
             if cfg.split == "disjoint":
                 # Sorted within a part so the member's data order depends only on its set.
                 fit_parts = [p.sort().values for p in torch.tensor_split(perm, k)]
+            elif cfg.split == "bootstrap":
+                fit_parts = [torch.randint(n, (n,), generator=gen, device=self.device).sort().values
+                             for _ in range(k)]
             else:
                 fit_parts = [torch.arange(n, device=self.device)] * k
             parts.extend(p + g * self.n_pad for p in fit_parts)

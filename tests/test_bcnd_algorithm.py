@@ -319,6 +319,7 @@ def test_k_old_above_k_trains_k_old_members_and_returns_k():
     {"n_members": 1, "n_old_members": 3, "n_iterations": 2},
     {"n_members": 3, "n_iterations": 3, "weight_norm": "none"},
     {"n_members": 2, "n_iterations": 2, "split": "full"},
+    {"n_members": 3, "n_iterations": 1, "split": "bootstrap"},
     {"n_members": 3, "n_iterations": 2, "activation": "relu", "program": "eager"},
 ], ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
 def test_fast_trainer_equals_the_readable_algorithm(changes):

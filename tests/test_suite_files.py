@@ -49,6 +49,13 @@ def unregister():
         SUITES.unregister(n)
 
 
+@pytest.mark.parametrize("name", ["readings.toml", "readings-discrete.toml"])
+def test_the_readings_ablations_load(name, unregister):
+    suite = load_suite_file(REPO / "examples" / name)
+    unregister.append(suite.name)
+    assert suite.default_profile == "paper" and suite.seeds == 3
+
+
 def test_the_readme_example_loads(unregister):
     suite = load_suite_file(REPO / "examples" / "lr-ablation.toml")
     unregister.append(suite.name)
