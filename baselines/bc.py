@@ -14,8 +14,10 @@ import numpy as np
 from bcnd import BCND, BCNDConfig
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
-# measured on one core of the development machine (bench perf bcnd); for estimates only
-MEMBER_SAMPLES_PER_S = 4.5e5
+# for dry-run estimates only: member-samples/s of paper-scale fits batched 3 at a time, one
+# core of the development machine, from the published table2 records (session 4: HalfCheetah
+# 0.81-0.85M, Hopper 0.87-0.91M; `bench perf bcnd`'s single fit measured 0.50-0.53M)
+MEMBER_SAMPLES_PER_S = 8.5e5
 
 
 def pairs_of(cell: Any) -> int:

@@ -113,15 +113,22 @@ def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
     return jobs
 
 
+#: evaluation env steps/s (16 envs, one batched policy call per step): the published table2
+#: records' ``eval_steps_per_s`` ran 6,700-22,000 (Walker2d to HalfCheetah); the estimate takes
+#: the slow end
+EVAL_STEPS_PER_S = 7_000
+
+
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     """Rough one-core compute of the cells: each method estimates its own training time;
-    evaluation is counted at ~3,000 env steps/s for up-to-1,000-step episodes."""
+    evaluation runs every episode twice (deterministic and sampled acting), up to 1,000 steps
+    each, at :data:`EVAL_STEPS_PER_S`."""
     methods = load_methods()
     train = sum(methods.spec(c.method).estimate_seconds(profile, c)
                 for c in cells if c.method in methods)
-    eval_steps = len(cells) * profile.eval_episodes * 1000
+    eval_steps = len(cells) * profile.eval_episodes * 1000 * 2
     return {"train_hours": train / 3600, "eval_env_steps": eval_steps,
-            "cpu_hours": (train + eval_steps / 3000) / 3600}
+            "cpu_hours": (train + eval_steps / EVAL_STEPS_PER_S) / 3600}
 
 
 def _check_results_dir(path: Path) -> Path:
@@ -181,7 +188,10 @@ def main(args: argparse.Namespace) -> Path | None:
                   f"seed={c.seed}{flag}")
         print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
               f"({est['train_hours']:.2f} h training, {est['eval_env_steps']:.3g} evaluation env "
-              "steps); rates measured on the development machine")
+              "steps); rates measured on the development machine: BC family 850k "
+              "member-samples/s (published table2 fit walls), interaction methods 800 env "
+              f"steps/s (SB3 PPO, one env), evaluation {EVAL_STEPS_PER_S:,} steps/s (published "
+              "records), d3rlpy per-step costs in baselines/offline_rl.py")
         return None
     if missing:
         raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "
