@@ -307,7 +307,10 @@ class BudgetLinearDecay:
         self.lr, self.budget, self.model = float(lr), max(int(budget), 1), None
 
     def __call__(self, progress_remaining: float) -> float:
-        done = self.model.num_timesteps if self.model is not None else 0
+        # SB3 sets the rate in train(), after the rollout's steps were counted: update j
+        # (from 0) must run at lr * (1 - j / n_updates), as the DRIL repository's does
+        model = self.model
+        done = 0 if model is None else max(0, model.num_timesteps - model.n_steps * model.n_envs)
         return self.lr * max(0.0, 1.0 - done / self.budget)
 
 

@@ -16,8 +16,9 @@ from bench.harness.methods import FitResult, Info, Method, MethodInput, register
 
 # for dry-run estimates only: member-samples/s of paper-scale fits batched 3 at a time, one
 # core of the development machine, from the published table2 records (session 4: HalfCheetah
-# 0.81-0.85M, Hopper 0.87-0.91M; `bench perf bcnd`'s single fit measured 0.50-0.53M)
-MEMBER_SAMPLES_PER_S = 8.5e5
+# 0.81-0.85M, Hopper 0.87-0.93M, Walker2d 0.56-0.64M with the other core busy; `bench perf
+# bcnd`'s single fit measured 0.50-0.53M): the middle of that range
+MEMBER_SAMPLES_PER_S = 7.0e5
 
 
 def pairs_of(cell: Any) -> int:

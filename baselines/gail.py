@@ -22,7 +22,10 @@ convention are in ``baselines/_interaction.py``.  Two suite rows (``table1``):
 Deviations from the DRIL repository that remain (named, not options): the reward is computed
 while the rollout is collected, with the discriminator before its update (the repository
 scores the whole rollout after updating it); agent samples for each discriminator step are
-drawn at random from the rollout (the repository shuffles it into passes); SB3's value clip
+drawn at random from the rollout (the repository shuffles it into passes); the discriminator
+and the reward see the agent's actions clipped to the bounds, as SB3 steps the environment
+with them (the repository feeds the raw Gaussian samples and clamps only inside the
+penalty); SB3's value clip
 takes the clipped loss alone, not the max with the unclipped one; SB3 bootstraps at time
 limits where the repository treats them as terminal; and the budget: the repository runs
 GAIL for 10M env steps on Hopper, the ``paper`` profile gives every interaction method 1M.

@@ -126,7 +126,7 @@ def ok_cells(frame: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     ok = ok[np.isfinite(ok["score"].astype(float))]
     ok = ok.sort_values("created", kind="stable")
     # one config per setting: records of an older config under the same label are dropped
-    newest = ok.groupby(KEYS, dropna=False)["config_key"].transform("last")
+    newest = ok.groupby([*KEYS, "profile"], dropna=False)["config_key"].transform("last")
     other = ok["config_key"] != newest
     if other.any():
         first = ok[other].iloc[0]

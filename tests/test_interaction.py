@@ -491,14 +491,16 @@ def test_disc_schedule_warms_up_then_settles():
 def test_linear_lr_decay_follows_the_whole_budget():
     decay = ia.BudgetLinearDecay(3e-4, 1000)
 
-    class Model:
-        num_timesteps = 0
+    class Model:  # SB3 reads the rate after each 250-step rollout was counted
+        n_steps, n_envs, num_timesteps = 125, 2, 250
 
     decay.model = Model()
-    assert decay(1.0) == pytest.approx(3e-4)
-    Model.num_timesteps = 250
-    assert decay(0.123) == pytest.approx(2.25e-4)  # SB3's own progress is ignored
-    Model.num_timesteps = 2000
+    assert decay(0.99) == pytest.approx(3e-4)  # update 0: the full rate
+    Model.num_timesteps = 500
+    assert decay(0.123) == pytest.approx(2.25e-4)  # update 1; SB3's own progress is ignored
+    Model.num_timesteps = 1000
+    assert decay(0.0) == pytest.approx(0.75e-4)  # the last update (3 of 4) still learns
+    Model.num_timesteps = 5000
     assert decay(0.0) == 0.0
 
 

@@ -141,6 +141,10 @@ def test_legacy_and_other_dataset_records_are_stale(tmp_path):
     moved = dataclasses.replace(rec, dataset={**rec.dataset, "checksum": "0" * 64})
     assert "rebuilt with other content" in stale_reason(moved)
     assert stale_reason(rec) is None
+    # overrides today's config no longer has or accepts: stale, never a crash of the report
+    for bad in ([["renamed_field", 1]], [["split", "nope"]]):
+        gone = dataclasses.replace(rec, definition={**rec.definition, "overrides": bad})
+        assert "cannot be defined any more" in stale_reason(gone)
 
 
 # ------------------------------------------------------------------------------------------
@@ -299,6 +303,12 @@ def test_a_live_process_named_in_the_lock_is_respected(tmp_path):
     lock = ResultsLock(tmp_path)
     lock.acquire()  # gone now: taken over
     assert lock.removed_stale["pid"] == live.pid
+    lock.release()
+    # a live pid whose start time differs from the one recorded is a reused pid: taken over
+    (tmp_path / ".lock").write_text(json.dumps({"pid": os.getppid(), "start": "1",
+                                                "host": socket.gethostname()}))
+    lock.acquire()
+    assert lock.removed_stale["pid"] == os.getppid()
     lock.release()
 
 

@@ -360,8 +360,13 @@ def _sweep_abandoned_builds() -> int:
     host = socket.gethostname()
     n = 0
     for tmp in root.glob(f"{TMP_PREFIX}*") if root.is_dir() else []:
-        pid, _, rest = tmp.name[len(TMP_PREFIX):].partition("@")
-        if rest.rsplit("-", 1)[0] == host and pid.isdigit() and not _pid_alive(int(pid)):
+        name = tmp.name[len(TMP_PREFIX):]
+        if "@" in name:
+            pid, _, rest = name.partition("@")
+            here = rest.rsplit("-", 1)[0] == host
+        else:  # the older ".tmp-<pid>-<random>" form named no host: taken as this one's
+            pid, here = name.split("-")[0], True
+        if here and pid.isdigit() and not _pid_alive(int(pid)):
             shutil.rmtree(tmp, ignore_errors=True)
             n += 1
     return n

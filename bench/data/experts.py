@@ -454,8 +454,12 @@ def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
             os.rename(stage, backup)  # stage now holds the replaced expert
         else:  # no atomic exchange here: two renames, the folder briefly absent
             os.rename(live, backup)
+            try:
+                os.rename(stage, live)
+            except OSError:
+                os.rename(backup, live)  # put the old expert back
+                raise
             swapped = True
-            os.rename(stage, live)
     except OSError as exc:
         where = (f"the previous expert is kept in {stage if stage.exists() else backup}"
                  if swapped else "the shipped expert is unchanged")

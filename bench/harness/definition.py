@@ -117,7 +117,8 @@ def stale_reason(record: ResultRecord, current: dict[str, Any] | None = None) ->
         try:
             import_plugins(record.plugins)
             current = cell_definition(record_cell(record), PROFILES.spec(record.profile))
-        except (BenchError, UnknownNameError) as exc:  # gone method, expert, task, plugin
+        except (BenchError, UnknownNameError, TypeError, ValueError) as exc:
+            # a gone method, expert, task or plugin, or overrides today's config refuses
             return f"its cell cannot be defined any more ({type(exc).__name__}: {exc})"
     diff = first_difference(record.definition, current)
     if diff:

@@ -24,6 +24,15 @@ from bench.core.errors import LockError
 LOCK_NAME = ".lock"
 
 
+def _start_time(pid: int) -> str | None:
+    """The process's start time in clock ticks since boot (Linux /proc), to tell a reused pid."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[-1].split()[19]  # field 22; the name before ")" may hold spaces
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -73,8 +82,9 @@ class ResultsLock:
                 "finish or pass another --results folder") from None
         previous = self._read(fd)
         pid, host = previous.get("pid"), previous.get("host")
+        same = previous.get("start") in (None, _start_time(pid) if isinstance(pid, int) else None)
         if (isinstance(pid, int) and pid != os.getpid() and host == socket.gethostname()
-                and _alive(pid)):
+                and _alive(pid) and same):
             # named, alive, yet not holding the flock: a run of an older version (which
             # locked by creating the file), or an unrelated process that reused the pid
             fcntl.flock(fd, fcntl.LOCK_UN)
@@ -87,10 +97,16 @@ class ResultsLock:
             self.removed_stale = previous  # it named a holder that is gone
         me = {"pid": os.getpid(), "host": socket.gethostname(), "purpose": self.purpose,
               "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-              "command": " ".join(sys.argv)[:300]}
-        os.ftruncate(fd, 0)
-        os.lseek(fd, 0, os.SEEK_SET)
-        os.write(fd, json.dumps(me).encode())
+              "start": _start_time(os.getpid()), "command": " ".join(sys.argv)[:300]}
+        try:
+            os.ftruncate(fd, 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, json.dumps(me).encode())
+        except OSError as exc:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+            raise LockError(f"cannot write the lock {self.path} ({exc.strerror}); free some "
+                            "space or pass another --results folder") from None
         self._fd = fd
 
     def release(self) -> None:

@@ -114,9 +114,9 @@ def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
 
 
 #: evaluation env steps/s (16 envs, one batched policy call per step): the published table2
-#: records' ``eval_steps_per_s`` ran 6,700-22,000 (Walker2d to HalfCheetah); the estimate takes
-#: the slow end
-EVAL_STEPS_PER_S = 7_000
+#: records' ``eval_steps_per_s`` ran 3,900-22,000 (Walker2d to HalfCheetah); the estimate
+#: takes the slow end
+EVAL_STEPS_PER_S = 4_000
 
 
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
@@ -188,7 +188,7 @@ def main(args: argparse.Namespace) -> Path | None:
                   f"seed={c.seed}{flag}")
         print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
               f"({est['train_hours']:.2f} h training, {est['eval_env_steps']:.3g} evaluation env "
-              "steps); rates measured on the development machine: BC family 850k "
+              "steps); rates measured on the development machine: BC family 700k "
               "member-samples/s (published table2 fit walls), interaction methods 800 env "
               f"steps/s (SB3 PPO, one env), evaluation {EVAL_STEPS_PER_S:,} steps/s (published "
               "records), d3rlpy per-step costs in baselines/offline_rl.py")
