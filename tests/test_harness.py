@@ -76,7 +76,8 @@ def test_paper_suite_shapes():
     assert sorted({c.eps for c in fig2}) == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
     assert {c.n_pairs for c in fig2} == {50_000} and {c.seed for c in fig2} == set(range(5))
     t1 = SUITES.spec("table1").cells(PROFILES.spec("paper"))
-    assert {c.label for c in t1} == {"IC-GAIL", "2IWIL", "T-REX", "GAIL", "DRIL", "BCND"}
+    assert {c.label for c in t1} == {"IC-GAIL", "2IWIL", "T-REX", "GAIL", "GAIL(imitation)",
+                                     "DRIL", "BCND"}
     assert all(c.eps is None for c in t1)
     t2 = SUITES.spec("table2").cells(PROFILES.spec("paper"))
     assert {c.seed for c in t2} == {0, 1, 2}
