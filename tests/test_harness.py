@@ -222,10 +222,13 @@ def test_kill_minus_nine_then_resume(tmp_path):
     proc.wait()
     before = {p.name for p in (tmp_path / "records").glob("*.json")}
     assert 1 <= len(before) <= 3
+    lock = (tmp_path / ".lock").read_text()
+    held = bool(lock) and json.loads(lock)["pid"] == proc.pid  # False if it finished first
     out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert f"{len(before)} already done" in out.stdout
-    assert f"removed the stale lock of pid {proc.pid}" in out.stdout  # the killed run's lock
+    if held:  # the killed run's lock is taken over, and said so
+        assert f"removed the stale lock of pid {proc.pid}" in out.stdout
     after = sorted(p.name for p in (tmp_path / "records").glob("*.json"))
     assert len(after) == 3 and before <= set(after)
     ids = [json.loads((tmp_path / "records" / n).read_text())["cell_id"] for n in after]
