@@ -38,12 +38,15 @@ PPO per profile (:class:`InteractionConfig` holds the sources of each value):
 ==========  ==========  ======  =======  ======  =====================================
 profile     env steps   n_envs  n_steps  epochs  everything else
 ==========  ==========  ======  =======  ======  =====================================
-paper       1,000,000   1       2048     10      minibatch 64, Adam 3e-4, gamma 0.99,
-quick       200,000     1       2048     10      GAE 0.95, clip 0.2, ent 0, vf 0.5,
+paper       1,000,000   16      128      10      minibatch 64, Adam 3e-4, gamma 0.99,
+quick       200,000     16      128      10      GAE 0.95, clip 0.2, ent 0, vf 0.5,
 smoke       2,048       2       1024     2       grad clip 0.5, 64x64 tanh actor/critic
 ==========  ==========  ======  =======  ======  =====================================
 
-Whole rollouts only: paper uses 488 rollouts = 999,424 steps, quick 97 = 198,656, smoke 1.
+The references step one environment for 2,048 steps per update (the config's defaults); the
+profiles split the same 2,048 steps over 16 environments (:data:`FAST_SPLIT`, a named
+deviation for speed).  Whole rollouts only: paper uses 488 rollouts = 999,424 steps, quick
+97 = 198,656, smoke 1.
 Pre-training budgets (2IWIL's classifier, T-REX's reward nets, DRIL's ensemble and warm
 start) scale with the profile's BC epochs (paper 500 = the reference values, quick 100 =
 a fifth, smoke 2 = a floor); see :func:`scaled` and each method's ``configure``.
@@ -164,19 +167,32 @@ class InteractionConfig(MethodConfig):
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
 
+#: The rollout split of the harness's ``paper`` and ``quick`` profiles: the references' one
+#: environment x 2,048 steps per PPO update becomes 16 environments x 128 steps, the same 2,048
+#: samples per update, minibatch size and epochs, at 2.7x the env-step rate on one core
+#: (``bench perf interaction``; the policy's forward passes are batched over the 16 envs).
+#: What changes: GAE bootstraps from the value net at 16 segment ends per rollout instead of
+#: one, and 16 episodes run at once.  A named deviation, recorded in every config
+#: (``n_envs``, ``ppo_n_steps``); ``--set <method>.n_envs=1 --set <method>.ppo_n_steps=2048``
+#: restores the references' loop (the config's own defaults).
+FAST_SPLIT = {"n_envs": 16, "ppo_n_steps": 128}
+
+
 def profile_overrides(profile: Any) -> dict[str, Any]:
     """The interaction settings a profile implies.
 
     paper (1M steps) and quick (200k): the defaults (PPO-paper MuJoCo settings) with the
-    profile's budget.  Budgets of at most one standard rollout (smoke: 2,048 steps, a
-    plumbing check whose numbers mean nothing): two envs of 1,024 steps, so the budget is
-    exactly one PPO update and the multi-env path is exercised, and 2 PPO epochs instead of
-    10 to keep the test suite fast.
+    profile's budget and the :data:`FAST_SPLIT` rollout split.  Budgets of at most one
+    standard rollout (smoke: 2,048 steps, a plumbing check whose numbers mean nothing): two
+    envs of 1,024 steps, so the budget is exactly one PPO update and the multi-env path is
+    exercised, and 2 PPO epochs instead of 10 to keep the test suite fast.
     """
     budget = int(profile.env_steps)
     out: dict[str, Any] = {"env_steps": budget}
     if budget <= InteractionConfig.ppo_n_steps:
         out.update(n_envs=2, ppo_n_steps=max(budget // 2, 1), ppo_n_epochs=2)
+    else:
+        out.update(FAST_SPLIT)
     return out
 
 
