@@ -12,13 +12,24 @@ from typing import Any, ClassVar
 import numpy as np
 
 from bcnd import BCND, BCNDConfig
+from bcnd.networks import train_flops_per_sample
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
-# for dry-run estimates only: member-samples/s of paper-scale fits batched 3 at a time, one
-# core of the development machine, from the published table2 records (session 4: HalfCheetah
-# 0.81-0.85M, Hopper 0.87-0.93M, Walker2d 0.56-0.64M with the other core busy; `bench perf
-# bcnd`'s single fit measured 0.50-0.53M): the middle of that range
-MEMBER_SAMPLES_PER_S = 7.0e5
+#: for dry-run estimates only: matrix-product FLOP/s of whole paper-scale fits (fits batched 3
+#: at a time, evaluation excluded) on one core of the development machine, counted as
+#: :func:`train_flops_per_sample` x member-samples / fit wall time.  The 72 published table2
+#: records (session 4, the other core busy) ran 40-62 GFLOP/s, median 58: Hopper 57-61,
+#: HalfCheetah 57-60, Ant 41-62, Walker2d 40-58.  Counting FLOPs rather than samples carries
+#: the rate across observation and action widths (Ant's first layer is 2.5x Hopper's).
+TRAIN_FLOPS_PER_S = 58e9
+
+
+def _layer_sizes(cfg: BCNDConfig, task: str) -> tuple[int, ...]:
+    from bench.data.tasks import get_task
+
+    obs_space, act_space = get_task(task).spaces()
+    n_out = int(act_space.n) if hasattr(act_space, "n") else int(np.prod(act_space.shape))
+    return (int(np.prod(obs_space.shape)), *cfg.hidden_sizes, n_out)
 
 
 def pairs_of(cell: Any) -> int:
@@ -59,8 +70,16 @@ class BCFamily(Method):
 
     @classmethod
     def estimate_seconds(cls, profile: Any, cell: Any) -> float:
-        return member_samples(cls.configure(profile, dict(cell.overrides)),
-                              cls.estimated_pairs(cell)) / MEMBER_SAMPLES_PER_S
+        """Member-samples x FLOPs per sample at :data:`TRAIN_FLOPS_PER_S`."""
+        cfg = cls.configure(profile, dict(cell.overrides))
+        flops = member_samples(cfg, cls.estimated_pairs(cell)) * train_flops_per_sample(
+            _layer_sizes(cfg, cell.task))
+        return flops / TRAIN_FLOPS_PER_S
+
+    @classmethod
+    def estimate_basis(cls) -> str:
+        return (f"{TRAIN_FLOPS_PER_S / 1e9:.0f} GFLOP/s of matrix products (published table2 "
+                "fit walls)")
 
     @classmethod
     def estimated_pairs(cls, cell: Any) -> float:

@@ -287,6 +287,10 @@ class _D3rlpyReference(Method):
     def estimate_seconds(cls, profile: Any, cell: Any) -> float:
         return cls.configure(profile, dict(cell.overrides)).grad_steps * cls.seconds_per_step
 
+    @classmethod
+    def estimate_basis(cls) -> str:
+        return f"{cls.seconds_per_step * 1e3:.1f} ms per d3rlpy gradient step"
+
     def check_action_space(self, space: gym.Space) -> None:
         """Refuse the wrong action-space type with a one-line error naming the right method."""
         ok = (isinstance(space, gym.spaces.Discrete) if self.discrete_actions

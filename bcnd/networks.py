@@ -23,6 +23,14 @@ def param_count(layer_sizes: Sequence[int], extra_dim: int = 0) -> int:
     return sum(i * o + o for i, o in zip(sizes[:-1], sizes[1:])) + extra_dim
 
 
+def train_flops_per_sample(layer_sizes: Sequence[int]) -> int:
+    """Matrix-product FLOPs of one member-sample of training: the forward pass, every layer's
+    weight gradient and the input gradient of every layer but the first."""
+    sizes = tuple(layer_sizes)
+    macs = [i * o for i, o in zip(sizes[:-1], sizes[1:])]
+    return 2 * sum(macs) + 2 * sum(macs) + 2 * sum(macs[1:])
+
+
 class StackedMLP:
     """E independent MLPs ``layer_sizes[0] -> ... -> layer_sizes[-1]`` as one tensor program.
 

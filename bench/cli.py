@@ -161,6 +161,10 @@ def _cmd_perf(args: argparse.Namespace) -> None:
         from bench.perf import rates
 
         rates.run_eval(task=args.task, episodes=args.episodes)
+    elif args.what == "batching":
+        from bench.perf import batching
+
+        batching.run(quick=args.quick)
     elif args.what == "interaction":
         from bench.perf import interaction
 
@@ -233,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     da.set_defaults(func=_cmd_data)
 
     pf = sub.add_parser("perf", help="throughput benchmarks against peers / raw rates")
-    pf.add_argument("what", choices=["bcnd", "data", "eval", "interaction"])
+    pf.add_argument("what", choices=["bcnd", "batching", "data", "eval", "interaction"])
     pf.add_argument("--quick", action="store_true")
     pf.add_argument("--task", default="Hopper-v4")
     pf.add_argument("--pairs", type=_positive_int, default=50_000)

@@ -82,10 +82,15 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
     slots: list[tuple[Episode, np.random.Generator, np.ndarray] | None] = [None] * n_envs
     episodes: list[Episode] = []
     next_index = 0
+    # The pair-budget checks ask, for every row of every step, how many pairs the earlier
+    # episodes hold and whether they have all ended; summed afresh each time that cost
+    # O(episodes) per row, most of a long build's time.  Kept incrementally instead (exact).
+    lengths = _PrefixSums()
+    first_open = 0  # every episode before this index has ended
 
     def covered_before(index: int) -> int:
         # lower bound on the pairs that episodes < index will contribute
-        return sum(ep.length for ep in episodes[:index])
+        return lengths.prefix(index)
 
     def can_launch() -> bool:
         if n_episodes is not None:
@@ -99,6 +104,7 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
                     seed, rng = episode_seed(base_seed, next_index, stream)
                     ep = Episode(next_index, seed)
                     episodes.append(ep)
+                    lengths.append()
                     next_index += 1
                     obs, _ = envs[i].reset(seed=seed)
                     ep.x_start = _root_x(envs[i])
@@ -112,12 +118,15 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
             actions, flags = step_fn(obs_batch, [slots[i][1] for i in active])
             for row, i in enumerate(active):
                 ep, rng, _ = slots[i]
-                if pair_budget is not None and covered_before(ep.index) >= pair_budget:
+                # only this episode's own length changes before the second check below
+                before = covered_before(ep.index) if pair_budget is not None else 0
+                if pair_budget is not None and before >= pair_budget:
                     slots[i] = None  # abandoned: earlier episodes already fill the budget
                     continue
                 action = actions[row]
                 obs, reward, term, trunc, _ = envs[i].step(action)
                 ep.rewards.append(float(reward))
+                lengths.add_one(ep.index)
                 ep.terminations.append(bool(term))
                 ep.truncations.append(bool(trunc))
                 if record:
@@ -125,14 +134,16 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
                     ep.flags.append(bool(flags[row]))
                     ep.observations.append(obs)
                 budget_hit = (pair_budget is not None
-                              and covered_before(ep.index) + ep.length >= pair_budget
-                              and all(e.done for e in episodes[:ep.index]))
+                              and before + ep.length >= pair_budget
+                              and first_open >= ep.index)
                 if term or trunc or budget_hit:
                     if budget_hit and not (term or trunc):
                         ep.truncations[-1] = True
                     ep.done = True
                     ep.x_end = _root_x(envs[i])
                     slots[i] = None
+                    while first_open < len(episodes) and episodes[first_open].done:
+                        first_open += 1
                 else:
                     slots[i] = (ep, rng, obs)
     finally:
@@ -141,6 +152,33 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
     if pair_budget is not None:
         episodes = _trim_to_budget(episodes, pair_budget)
     return episodes
+
+
+class _PrefixSums:
+    """Episode lengths in a Fenwick tree: add one step, or ask for a prefix sum, in O(log n)."""
+
+    def __init__(self) -> None:
+        self._tree = [0]  # 1-based
+
+    def append(self) -> None:
+        """A new last entry, of length 0 (its node also covers earlier entries)."""
+        n = len(self._tree)
+        self._tree.append(self.prefix(n - 1) - self.prefix(n - (n & -n)))
+
+    def add_one(self, index: int) -> None:
+        i = index + 1
+        n = len(self._tree)
+        while i < n:
+            self._tree[i] += 1
+            i += i & -i
+
+    def prefix(self, index: int) -> int:
+        """Sum of entries ``[0, index)``."""
+        total, i = 0, min(index, len(self._tree) - 1)
+        while i > 0:
+            total += self._tree[i]
+            i -= i & -i
+        return total
 
 
 def _trim_to_budget(episodes: list[Episode], budget: int) -> list[Episode]:

@@ -75,10 +75,12 @@ class ResultsLock:
         except OSError:
             holder = self._read(fd)
             os.close(fd)
+            # the holder writes its name just after taking the flock: it may not be there yet
+            who = (f"{holder.get('purpose', 'bench run')} (pid {holder.get('pid', '?')} on "
+                   f"{holder.get('host', '?')}, since {holder.get('since', '?')})"
+                   if holder.get("pid") else "bench run (one starting just now)")
             raise LockError(
-                f"results folder {self.path.parent} is in use by "
-                f"{holder.get('purpose', 'another bench run')} (pid {holder.get('pid', '?')} on "
-                f"{holder.get('host', '?')}, since {holder.get('since', '?')}); wait for it to "
+                f"results folder {self.path.parent} is in use by {who}; wait for it to "
                 "finish or pass another --results folder") from None
         previous = self._read(fd)
         pid, host = previous.get("pid"), previous.get("host")

@@ -173,6 +173,12 @@ class Method(ABC):
         """
         return profile.env_steps / 800.0 if Info.ENV in cls.needs else 0.0
 
+    @classmethod
+    def estimate_basis(cls) -> str:
+        """Where :meth:`estimate_seconds`'s rates come from, in a few words (the dry run
+        prints it); empty when there is nothing to say."""
+        return "~800 env steps/s (SB3 PPO, one env)" if Info.ENV in cls.needs else ""
+
     @abstractmethod
     def fit(self, data: MethodInput) -> FitResult:
         """Train on ``data`` and return the policy."""

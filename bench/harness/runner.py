@@ -96,7 +96,15 @@ def resolve(suite_name: str, profile_name: str | None, filter_expr: str | None,
     return profile, cells
 
 
-def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
+#: BC-family cells trained as one ``fit_many`` program at most: `bench perf batching`
+#: (session 5, N = 50,000, K = 5) measured the per-fit cost at 0.970 / 0.979 / 1.027 of a
+#: separate fit with 2 / 4 / 8 fits batched, so batching gains a few percent up to 4 and loses
+#: beyond (the products, two thirds of a step, grow with the batch; only per-call overhead is
+#: shared).  Four also bounds what one failed batch costs.
+MAX_BATCH = 4
+
+
+def group_jobs(cells: list[Cell], max_batch: int = MAX_BATCH) -> list[Job]:
     """Batch cells one ``fit_many`` can train together (same variant, task, N)."""
     methods = load_methods()
     groups: dict[tuple, list[Cell]] = {}
@@ -113,22 +121,64 @@ def group_jobs(cells: list[Cell], max_batch: int = 4) -> list[Job]:
     return jobs
 
 
-#: evaluation env steps/s (16 envs, one batched policy call per step): the published table2
-#: records' ``eval_steps_per_s`` ran 3,900-22,000 (Walker2d to HalfCheetah); the estimate
-#: takes the slow end
-EVAL_STEPS_PER_S = 4_000
+#: evaluation env steps/s per task (16 envs, one batched policy call per step, both acting
+#: protocols): medians of the published records' ``eval_steps_per_s`` (session 4/5, one core
+#: of the development machine, the other core busy); other tasks take the slowest
+EVAL_STEPS_PER_S = {"Hopper-v4": 11_000, "Walker2d-v4": 8_300, "HalfCheetah-v4": 20_000,
+                    "Ant-v4": 4_900}
+EVAL_STEPS_PER_S_OTHER = 4_900
+#: dataset collection pairs/s (``bench perf data``, Hopper, session 5: 0.77 of a raw step
+#: rate of about 13,000), for datasets the store does not hold yet
+BUILD_PAIRS_PER_S = 8_000
 
 
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     """Rough one-core compute of the cells: each method estimates its own training time;
-    evaluation runs every episode twice (deterministic and sampled acting), up to 1,000 steps
-    each, at :data:`EVAL_STEPS_PER_S`."""
+    evaluation runs every episode twice (deterministic and sampled acting) for at most the
+    task's time limit at the task's rate in :data:`EVAL_STEPS_PER_S`; datasets the store
+    lacks are built at :data:`BUILD_PAIRS_PER_S`."""
+    import gymnasium as gym
+
+    from bench.data.datasets import SIDECAR, dataset_dir
+    from bench.data.tasks import get_task
+    from bench.harness.jobs import dataset_id
+
     methods = load_methods()
     train = sum(methods.spec(c.method).estimate_seconds(profile, c)
                 for c in cells if c.method in methods)
-    eval_steps = len(cells) * profile.eval_episodes * 1000 * 2
+    eval_steps, eval_s = 0, 0.0
+    for c in cells:
+        limit = gym.spec(get_task(c.task).env_id).max_episode_steps or 1000
+        steps = profile.eval_episodes * limit * 2
+        eval_steps += steps
+        eval_s += steps / EVAL_STEPS_PER_S.get(c.task, EVAL_STEPS_PER_S_OTHER)
+    build_pairs = 0
+    for ds_id, cell in {dataset_id(c): c for c in cells}.items():
+        if not (dataset_dir(ds_id) / SIDECAR).exists():
+            build_pairs += cell.dataset.total_pairs
+    build_s = build_pairs / BUILD_PAIRS_PER_S
     return {"train_hours": train / 3600, "eval_env_steps": eval_steps,
-            "cpu_hours": (train + eval_steps / EVAL_STEPS_PER_S) / 3600}
+            "eval_hours": eval_s / 3600, "build_hours": build_s / 3600,
+            "cpu_hours": (train + eval_s + build_s) / 3600}
+
+
+def rates_note(cells: list[Cell]) -> str:
+    """Where the estimate's rates come from (printed by the dry run)."""
+    methods = load_methods()
+    basis: dict[str, list[str]] = {}
+    for name in dict.fromkeys(c.method for c in cells if c.method in methods):
+        spec = methods.spec(name)
+        text = spec.estimate_basis()
+        if text:
+            basis.setdefault(text, []).append(name)
+    parts = [f"{', '.join(names)}: {text}" for text, names in basis.items()]
+    evals = "/".join(f"{v:,}" for v in EVAL_STEPS_PER_S.values())
+    parts.append(f"evaluation {evals} env steps/s on Hopper/Walker2d/HalfCheetah/Ant "
+                 f"(published records; others {EVAL_STEPS_PER_S_OTHER:,})")
+    parts.append(f"dataset builds {BUILD_PAIRS_PER_S:,} pairs/s (bench perf data)")
+    parts.append(f"BC-family fits batched up to {MAX_BATCH} at a time, each at the cost of a "
+                 "separate fit (bench perf batching)")
+    return "rates of one core of the development machine: " + "; ".join(parts)
 
 
 def _check_results_dir(path: Path) -> Path:
@@ -187,11 +237,9 @@ def main(args: argparse.Namespace) -> Path | None:
             print(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} N={c.n_pairs:<7} "
                   f"seed={c.seed}{flag}")
         print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
-              f"({est['train_hours']:.2f} h training, {est['eval_env_steps']:.3g} evaluation env "
-              "steps); rates measured on the development machine: BC family 700k "
-              "member-samples/s (published table2 fit walls), interaction methods 800 env "
-              f"steps/s (SB3 PPO, one env), evaluation {EVAL_STEPS_PER_S:,} steps/s (published "
-              "records), d3rlpy per-step costs in baselines/offline_rl.py")
+              f"({est['train_hours']:.2f} h training, {est['eval_hours']:.2f} h evaluation of "
+              f"at most {est['eval_env_steps']:.3g} env steps, {est['build_hours']:.2f} h "
+              f"building datasets); {rates_note(cells)}")
         return None
     if missing:
         raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "

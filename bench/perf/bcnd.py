@@ -41,6 +41,7 @@ import torch
 from gymnasium import spaces
 
 from bcnd import BCND, BCNDConfig
+from bcnd.networks import train_flops_per_sample
 
 OBS_DIM, ACT_DIM, N_PAIRS = 11, 3, 50_000
 HIDDEN = (100, 100)
@@ -61,8 +62,7 @@ def synthetic_hopper(n: int = N_PAIRS, seed: int = 0) -> tuple[np.ndarray, np.nd
 
 def flops_per_sample(sizes: tuple[int, ...] = (OBS_DIM, *HIDDEN, ACT_DIM)) -> int:
     """Matmul FLOPs of one training sample: forward, weight gradients, input gradients."""
-    macs = [i * o for i, o in zip(sizes[:-1], sizes[1:])]
-    return 2 * sum(macs) + 2 * sum(macs) + 2 * sum(macs[1:])
+    return train_flops_per_sample(sizes)
 
 
 def matmul_peak(device: torch.device, size: int = 1024, reps: int = 10) -> float:
