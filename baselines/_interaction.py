@@ -353,6 +353,69 @@ def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
     return model
 
 
+LEARNERS = ("ppo", "trpo")
+
+
+@dataclass(frozen=True)
+class LearnerChoice:
+    """The RL learner of a method whose reference used TRPO (2IWIL and IC-GAIL).
+
+    Mixed into a config beside :class:`InteractionConfig`, whose ``ppo_*`` fields also set
+    the shared values of TRPO (rollout ``ppo_n_steps`` x ``n_envs``, ``ppo_gamma``,
+    ``ppo_gae_lambda``, ``ppo_net_arch``, ``ppo_activation``, ``ppo_log_std_init``, and the
+    critic's ``ppo_learning_rate`` and ``ppo_batch_size``).
+
+    Attributes:
+        rl_algo: ``"ppo"`` (SB3; the default, shared with the other methods) or ``"trpo"``
+            (SB3-contrib's ``TRPO``: a natural-gradient step within a KL trust region).
+        trpo_target_kl: the trust region's KL bound (the reference's ``max_kl`` 0.01).
+        trpo_cg_damping: the conjugate gradient's damping (the reference's 0.1).
+        trpo_n_critic_updates: critic epochs per rollout, Adam (SB3-contrib's default 10;
+            the reference fits its value net with L-BFGS, a named deviation).
+    """
+
+    rl_algo: str = "ppo"
+    trpo_target_kl: float = 0.01
+    trpo_cg_damping: float = 0.1
+    trpo_n_critic_updates: int = 10
+
+    def check_learner(self) -> None:
+        """Refuse an unknown learner (call from ``__post_init__``)."""
+        if self.rl_algo not in LEARNERS:
+            raise ValueError(f"rl_algo must be one of {LEARNERS}, got {self.rl_algo!r}")
+
+
+def make_trpo(cfg: Any, venv: VecEnv, sched: Schedule, seed: int) -> Any:
+    """SB3-contrib TRPO with ``cfg``'s settings on ``venv`` (seeded like :func:`make_ppo`)."""
+    from sb3_contrib import TRPO
+
+    arch = list(cfg.ppo_net_arch)
+    return TRPO(
+        "MlpPolicy", venv, n_steps=sched.n_steps,
+        batch_size=min(cfg.ppo_batch_size, sched.rollout), learning_rate=cfg.ppo_learning_rate,
+        gamma=cfg.ppo_gamma, gae_lambda=cfg.ppo_gae_lambda, target_kl=cfg.trpo_target_kl,
+        cg_damping=cfg.trpo_cg_damping, n_critic_updates=cfg.trpo_n_critic_updates,
+        policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), activation_fn=ACTIVATIONS[
+            cfg.ppo_activation], log_std_init=cfg.ppo_log_std_init),
+        seed=seed, device="cpu", verbose=0)
+
+
+def make_learner(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int) -> Any:
+    """PPO, or TRPO where the config chooses it (:class:`LearnerChoice`)."""
+    if getattr(cfg, "rl_algo", "ppo") == "trpo":
+        return make_trpo(cfg, venv, sched, seed)
+    return make_ppo(cfg, venv, sched, seed)
+
+
+def learner_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
+    """Optimiser steps of the learner: PPO's minibatch steps, or TRPO's one policy step plus
+    its critic's minibatch steps per rollout."""
+    if getattr(cfg, "rl_algo", "ppo") == "trpo":
+        per_epoch = math.ceil(sched.rollout / min(cfg.ppo_batch_size, sched.rollout))
+        return sched.n_rounds * (1 + cfg.trpo_n_critic_updates * per_epoch)
+    return ppo_grad_steps(cfg, sched)
+
+
 def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable, *,
                       ppo_cls: type[PPO] = PPO,
                       before_learn: Callable[[PPO, VecNormalize], dict] | None = None,
@@ -664,7 +727,7 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
     sched = schedule(cfg, budget)
     torch.manual_seed(data.seed)
     venv = make_venv(data, sched.n_envs, data.seed)
-    ppo = make_ppo(cfg, venv, sched, data.seed)
+    ppo = make_learner(cfg, venv, sched, data.seed)
     reward_net = basic_reward_net(cfg, data)
     batch = max(1, min(cfg.demo_batch_size, sched.rollout, n_demo_rows))
     cls = trainer_cls or GAIL
@@ -686,7 +749,7 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
     used = check_budget(ppo.num_timesteps, budget)
     info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "demo_batch_size": batch,
             "disc_loss_first": disc_losses[0], "disc_loss_last": disc_losses[-1],
-            "horizon": cfg.horizon}
-    grad = ppo_grad_steps(cfg, sched) + len(disc_losses)
+            "horizon": cfg.horizon, "learner": type(ppo).__name__}
+    grad = learner_grad_steps(cfg, sched) + len(disc_losses)
     return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
                      env_steps=used, info=info)

@@ -54,8 +54,13 @@ Both use the shared GAIL plumbing (``WeightedGAIL``: imitation's trainer with th
 
 Budget on Hopper: the reference (kristery/Imitation-Learning-from-Imperfect-Demonstration)
 runs TRPO with 5,000 env steps per iteration for 500 iterations by its script's default
-(2.5M steps) and 5,000 in its README (25M); our ``paper`` profile gives PPO 1M env steps
-(``quick`` 200k).  TRPO is not used: SB3-contrib is not a dependency (a named deviation).
+(2.5M steps) and 5,000 in its README (25M); our ``paper`` profile gives 1M env steps
+(``quick`` 200k).  The learner is a named option (``rl_algo``, :class:`LearnerChoice`): PPO
+with the shared settings by default, or SB3-contrib's TRPO.  Table 1's rows run TRPO as the
+reference does (:data:`bench.harness.suites.PAPER_WU_TRPO`: 5,000 steps per iteration,
+gamma 0.995, GAE 0.97, 2 x 100 tanh policy and value nets, raw observations, KL 0.01, damping
+0.1), the 5,000 steps split over 10 environments x 500 (as the profiles split PPO's rollout);
+its value net is fitted by Adam (SB3-contrib) where the reference uses L-BFGS.
 """
 
 from __future__ import annotations
@@ -71,6 +76,7 @@ from baselines._interaction import (
     AdversarialConfig,
     DiscTerm,
     InteractionMethod,
+    LearnerChoice,
     demo_rows,
     demo_transitions,
     make_weighted_gail_class,
@@ -202,7 +208,7 @@ def train_confidence_classifier(features: np.ndarray, conf: np.ndarray, labelled
 
 
 @dataclass(frozen=True)
-class IWILConfig(AdversarialConfig):
+class IWILConfig(AdversarialConfig, LearnerChoice):
     """2IWIL: shared interaction/discriminator settings plus the confidence classifier's.
 
     Attributes:
@@ -228,6 +234,7 @@ class IWILConfig(AdversarialConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self.check_learner()
         if self.classifier_loss not in ("per_pair", "reference"):
             raise ValueError(f"classifier_loss must be 'per_pair' or 'reference', got "
                              f"{self.classifier_loss!r}")
@@ -290,14 +297,18 @@ class TwoIWIL(InteractionMethod):
 
 
 @dataclass(frozen=True)
-class ICGAILConfig(AdversarialConfig):
-    """IC-GAIL: shared settings plus the lower bound of alpha.
+class ICGAILConfig(AdversarialConfig, LearnerChoice):
+    """IC-GAIL: shared settings, the learner choice, and the lower bound of alpha.
 
     Attributes:
         alpha_floor: alpha = max(mean labelled confidence, alpha_floor) (reference 0.7).
     """
 
     alpha_floor: float = 0.7
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.check_learner()
 
 
 @register_method

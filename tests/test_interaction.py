@@ -574,3 +574,31 @@ def test_reference_options_of_2iwil_and_trex():
     rows = {v.label: dict(v.overrides) for v in SUITES.spec("table1").variants}
     assert rows["2IWIL"] == dict(PAPER_2IWIL) and rows["DRIL"] == dict(PAPER_DRIL)
     assert rows["T-REX"] == {}  # our ensemble average stays the row; the reference is an option
+
+
+@pytest.mark.parametrize("name", ["ic-gail", "2iwil"])
+def test_table1_wu_rows_learn_with_trpo_as_the_reference(name, hopper_ds):
+    """Table 1's 2IWIL and IC-GAIL rows run SB3-contrib's TRPO with the reference's settings;
+    the learner is a named option, PPO by default."""
+    from sb3_contrib import TRPO
+
+    from bench.harness.access import method_input
+    from bench.harness.suites import PAPER_WU_TRPO
+
+    load_methods()
+    rows = {v.label: dict(v.overrides) for v in SUITES.spec("table1").variants}
+    label = {"ic-gail": "IC-GAIL", "2iwil": "2IWIL"}[name]
+    assert dict(PAPER_WU_TRPO).items() <= rows[label].items()
+    cls = METHODS.spec(name)
+    assert cls.Config().rl_algo == "ppo"
+    with pytest.raises(ValueError, match="rl_algo must be one of"):
+        cls.Config(rl_algo="sac")
+    cfg = cls.configure(PROFILES.spec("smoke"), {**rows[label], "n_envs": 2,
+                                                 "ppo_n_steps": 256})
+    res = cls(cfg).fit(method_input(hopper_ds, cls.needs, seed=0, env_step_budget=1024))
+    assert res.info["learner"] == TRPO.__name__
+    assert res.env_steps == 1024 and res.info["rounds"] == 2
+    # per rollout of 512: one TRPO step + 10 critic epochs x 4 minibatches of 128, + disc steps
+    assert res.grad_steps >= 2 * (1 + 10 * 4)
+    acts = res.policy.act(hopper_ds.observations[:5].astype(np.float32))
+    assert acts.shape == (5, 3) and np.all(np.abs(acts) <= 1)

@@ -156,9 +156,19 @@ PAPER_GAIL: tuple[tuple[str, Any], ...] = (
     ("ppo_lr_schedule", "linear"), ("ppo_clip_range_vf", 0.2),
 )
 
+#: the RL learner of Wu et al.'s reference (kristery/Imitation-Learning-from-Imperfect-
+#: Demonstration), which the paper ran for 2IWIL and IC-GAIL: TRPO, 5,000 env steps per
+#: iteration (split 10 x 500, a named deviation for speed like the profiles' PPO split),
+#: gamma 0.995, GAE 0.97, 2 x 100 tanh policy and value nets, raw observations; the critic's
+#: Adam at SB3-contrib's defaults (lr 1e-3, minibatch 128, 10 epochs)
+PAPER_WU_TRPO: tuple[tuple[str, Any], ...] = (
+    ("rl_algo", "trpo"), ("n_envs", 10), ("ppo_n_steps", 500), ("ppo_gamma", 0.995),
+    ("ppo_gae_lambda", 0.97), ("ppo_net_arch", (100, 100)), ("ppo_activation", "tanh"),
+    ("normalize_obs", False), ("ppo_learning_rate", 1e-3), ("ppo_batch_size", 128),
+)
 #: 2IWIL's classifier as the reference code trains it (batch-averaged loss, raw inputs)
 PAPER_2IWIL: tuple[tuple[str, Any], ...] = (("classifier_loss", "reference"),
-                                           ("classifier_standardize", False))
+                                           ("classifier_standardize", False), *PAPER_WU_TRPO)
 #: DRIL's PPO as the reference runs it (linear lr decay, clipped value loss)
 PAPER_DRIL: tuple[tuple[str, Any], ...] = (("ppo_lr_schedule", "linear"),
                                           ("ppo_clip_range_vf", 0.2))
@@ -197,7 +207,7 @@ for _s in [
           BC_FAMILY, DISCRETE, eps=EPS_GRID),
     Suite("table1", "Table 1: pooled data (10,000 pairs at each eps in 0, 0.05, ..., 1), "
           "interaction baselines vs BCND",
-          (Variant("ic-gail", "IC-GAIL"), Variant("2iwil", "2IWIL", PAPER_2IWIL),
+          (Variant("ic-gail", "IC-GAIL", PAPER_WU_TRPO), Variant("2iwil", "2IWIL", PAPER_2IWIL),
            Variant("t-rex", "T-REX"),
            Variant("gail", "GAIL", PAPER_GAIL), Variant("gail", "GAIL(imitation)"),
            Variant("dril", "DRIL", PAPER_DRIL), Variant("bcnd", "BCND")),
