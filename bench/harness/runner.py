@@ -25,6 +25,7 @@ from bench.harness.definition import cell_definition, stale_reason
 from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
 from bench.harness.methods import IMPORTED_PLUGINS, load_methods
+from bench.harness.rates import BUILD_PAIRS_PER_S, EVAL_STEPS_PER_S, EVAL_STEPS_PER_S_OTHER
 from bench.harness.records import ResultRecord, read_record, write_record
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
@@ -119,17 +120,6 @@ def group_jobs(cells: list[Cell], max_batch: int = MAX_BATCH) -> list[Job]:
         for i in range(0, len(group), max_batch):
             jobs.append(Job(tuple(group[i:i + max_batch]), commit, tuple(IMPORTED_PLUGINS)))
     return jobs
-
-
-#: evaluation env steps/s per task (16 envs, one batched policy call per step, both acting
-#: protocols): medians of the published records' ``eval_steps_per_s`` (session 4/5, one core
-#: of the development machine, the other core busy); other tasks take the slowest
-EVAL_STEPS_PER_S = {"Hopper-v4": 11_000, "Walker2d-v4": 8_300, "HalfCheetah-v4": 20_000,
-                    "Ant-v4": 4_900}
-EVAL_STEPS_PER_S_OTHER = 4_900
-#: dataset collection pairs/s (``bench perf data``, Hopper, session 5: 0.77 of a raw step
-#: rate of about 13,000), for datasets the store does not hold yet
-BUILD_PAIRS_PER_S = 8_000
 
 
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:

@@ -1,0 +1,37 @@
+"""Measured rates behind ``bench run --dry-run``'s estimates that are not one method's own.
+
+Every figure is from one core of the development machine (2 cores; the other one busy with
+another long job, as suites run there), with its source beside it.  Methods keep their own
+training rates (``estimate_seconds`` / ``estimate_basis`` of each method class).
+"""
+
+from __future__ import annotations
+
+#: evaluation env steps/s per task (16 envs, one batched policy call per step, both acting
+#: protocols): medians of the published records' ``eval_steps_per_s`` (sessions 4-5); other
+#: tasks take the slowest
+EVAL_STEPS_PER_S = {"Hopper-v4": 11_000, "Walker2d-v4": 8_300, "HalfCheetah-v4": 20_000,
+                    "Ant-v4": 4_900}
+EVAL_STEPS_PER_S_OTHER = 4_900
+#: dataset collection pairs/s (``bench perf data``, Hopper, session 5: 0.77 of a raw step
+#: rate of about 13,000), for datasets the store does not hold yet
+BUILD_PAIRS_PER_S = 8_000
+#: GAIL's training env-step rate with N environments over one environment, the same 2,048
+#: samples per PPO update (``bench perf interaction --quick``, session 4: 2.12 at 8, 2.68 at 16)
+SPLIT_SPEEDUP = {1: 1.0, 8: 2.12, 16: 2.68}
+#: the split the interaction methods' per-step costs were measured at
+MEASURED_SPLIT = 16
+REFERENCE_TASK = "Hopper-v4"
+
+
+def split_slowdown(n_envs: int) -> float:
+    """Cost per env step with ``n_envs`` environments relative to the measured split."""
+    known = max(k for k in SPLIT_SPEEDUP if k <= max(1, n_envs))
+    return SPLIT_SPEEDUP[MEASURED_SPLIT] / SPLIT_SPEEDUP[known]
+
+
+def env_step_extra_seconds(task: str) -> float:
+    """Seconds per env step that ``task`` costs beyond Hopper (negative where cheaper), from
+    the evaluation rates (an env step plus a small policy call)."""
+    rate = EVAL_STEPS_PER_S.get(task, EVAL_STEPS_PER_S_OTHER)
+    return 1.0 / rate - 1.0 / EVAL_STEPS_PER_S[REFERENCE_TASK]
