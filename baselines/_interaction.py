@@ -64,6 +64,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tempfile
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -389,26 +390,55 @@ class LearnerChoice:
     Mixed into a config beside :class:`InteractionConfig`, whose ``ppo_*`` fields also set
     the shared values of TRPO (rollout ``ppo_n_steps`` x ``n_envs``, ``ppo_gamma``,
     ``ppo_gae_lambda``, ``ppo_net_arch``, ``ppo_activation``, ``ppo_log_std_init``, and the
-    critic's ``ppo_learning_rate`` and ``ppo_batch_size``).
+    critic's Adam ``ppo_learning_rate`` and minibatch ``ppo_batch_size``).  PPO-only fields
+    (``ppo_lr_schedule``, ``ppo_clip_range_vf``) must stay at their defaults under TRPO;
+    ``ppo_n_epochs``, ``ppo_clip_range``, ``ppo_ent_coef``, ``ppo_vf_coef`` and
+    ``ppo_max_grad_norm`` have no TRPO meaning and are not read.
 
     Attributes:
         rl_algo: ``"ppo"`` (SB3; the default, shared with the other methods) or ``"trpo"``
             (SB3-contrib's ``TRPO``: a natural-gradient step within a KL trust region).
-        trpo_target_kl: the trust region's KL bound (the reference's ``max_kl`` 0.01).
-        trpo_cg_damping: the conjugate gradient's damping (the reference's 0.1).
-        trpo_n_critic_updates: critic epochs per rollout, Adam (SB3-contrib's default 10;
-            the reference fits its value net with L-BFGS, a named deviation).
+        trpo_target_kl: the trust region's KL bound (Wu et al.'s reference: ``max_kl`` 0.01).
+        trpo_cg_damping: the Fisher-vector product's damping (reference 0.1).
+        trpo_cg_max_steps: conjugate-gradient iterations (SB3-contrib 15; reference 10).
+        trpo_line_search_shrinking_factor: step shrink per backtracking try (SB3-contrib 0.8;
+            the reference halves).  The reference accepts a try when its improvement is at
+            least 0.1 of the expected one; SB3-contrib when the surrogate improves and the KL
+            is within the bound (a named deviation, not an option).
+        trpo_n_critic_updates: passes of minibatches of ``ppo_batch_size`` over the rollout
+            for the value net, per update (SB3-contrib 10; the reference one pass of 30
+            minibatches, Adam 3e-4).
     """
 
     rl_algo: str = "ppo"
     trpo_target_kl: float = 0.01
     trpo_cg_damping: float = 0.1
+    trpo_cg_max_steps: int = 15
+    trpo_line_search_shrinking_factor: float = 0.8
     trpo_n_critic_updates: int = 10
 
     def check_learner(self) -> None:
-        """Refuse an unknown learner (call from ``__post_init__``)."""
+        """Refuse an unknown learner and PPO-only settings under TRPO (call from
+        ``__post_init__``)."""
         if self.rl_algo not in LEARNERS:
             raise ValueError(f"rl_algo must be one of {LEARNERS}, got {self.rl_algo!r}")
+        for name in ("trpo_cg_max_steps", "trpo_n_critic_updates"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        for name in ("trpo_target_kl", "trpo_cg_damping"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not 0 < self.trpo_line_search_shrinking_factor < 1:
+            raise ValueError("trpo_line_search_shrinking_factor must lie in (0, 1), got "
+                             f"{self.trpo_line_search_shrinking_factor!r}")
+        if self.rl_algo == "trpo":
+            if getattr(self, "ppo_lr_schedule", "constant") != "constant":
+                raise ValueError("ppo_lr_schedule='linear' is PPO's; with rl_algo='trpo' "
+                                 "leave it 'constant'")
+            if getattr(self, "ppo_clip_range_vf", None) is not None:
+                raise ValueError("ppo_clip_range_vf is PPO's; with rl_algo='trpo' leave it "
+                                 "None")
 
 
 def make_trpo(cfg: Any, venv: VecEnv, sched: Schedule, seed: int) -> Any:
@@ -416,11 +446,20 @@ def make_trpo(cfg: Any, venv: VecEnv, sched: Schedule, seed: int) -> Any:
     from sb3_contrib import TRPO
 
     arch = list(cfg.ppo_net_arch)
-    return TRPO(
+    with warnings.catch_warnings():
+        # 5,000 / 167 leaves a short last minibatch, as the reference's 30 slices do
+        warnings.filterwarnings("ignore", message="You have specified a mini-batch size")
+        return _trpo(TRPO, cfg, venv, sched, seed, arch)
+
+
+def _trpo(trpo_cls: type, cfg: Any, venv: VecEnv, sched: Schedule, seed: int, arch: list) -> Any:
+    return trpo_cls(
         "MlpPolicy", venv, n_steps=sched.n_steps,
         batch_size=min(cfg.ppo_batch_size, sched.rollout), learning_rate=cfg.ppo_learning_rate,
         gamma=cfg.ppo_gamma, gae_lambda=cfg.ppo_gae_lambda, target_kl=cfg.trpo_target_kl,
-        cg_damping=cfg.trpo_cg_damping, n_critic_updates=cfg.trpo_n_critic_updates,
+        cg_damping=cfg.trpo_cg_damping, cg_max_steps=cfg.trpo_cg_max_steps,
+        line_search_shrinking_factor=cfg.trpo_line_search_shrinking_factor,
+        n_critic_updates=cfg.trpo_n_critic_updates,
         policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), activation_fn=ACTIVATIONS[
             cfg.ppo_activation], log_std_init=cfg.ppo_log_std_init),
         seed=seed, device="cpu", verbose=0)

@@ -7,6 +7,7 @@ one batched program (``fit_many``), which is how suites call them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, ClassVar
 
 import numpy as np
@@ -25,11 +26,17 @@ TRAIN_FLOPS_PER_S = 58e9
 
 
 def _layer_sizes(cfg: BCNDConfig, task: str) -> tuple[int, ...]:
+    return (*_io_widths(task)[:1], *cfg.hidden_sizes, _io_widths(task)[1])
+
+
+@functools.cache
+def _io_widths(task: str) -> tuple[int, int]:
+    """(observation width, network outputs) of a task (its spaces build an env: cached)."""
     from bench.data.tasks import get_task
 
     obs_space, act_space = get_task(task).spaces()
     n_out = int(act_space.n) if hasattr(act_space, "n") else int(np.prod(act_space.shape))
-    return (int(np.prod(obs_space.shape)), *cfg.hidden_sizes, n_out)
+    return int(np.prod(obs_space.shape)), n_out
 
 
 def pairs_of(cell: Any) -> int:

@@ -59,8 +59,11 @@ runs TRPO with 5,000 env steps per iteration for 500 iterations by its script's 
 with the shared settings by default, or SB3-contrib's TRPO.  Table 1's rows run TRPO as the
 reference does (:data:`bench.harness.suites.PAPER_WU_TRPO`: 5,000 steps per iteration,
 gamma 0.995, GAE 0.97, 2 x 100 tanh policy and value nets, raw observations, KL 0.01, damping
-0.1), the 5,000 steps split over 10 environments x 500 (as the profiles split PPO's rollout);
-its value net is fitted by Adam (SB3-contrib) where the reference uses L-BFGS.
+0.1, 10 CG steps, halving line search, value net by Adam 3e-4 in one pass of 30 minibatches),
+the 5,000 steps split over 10 environments x 500 (as the profiles split PPO's rollout).
+Deviations left: SB3-contrib accepts a line-search step by surrogate improvement and KL, the
+reference by an improvement ratio of at least 0.1; SB3 bootstraps GAE at rollout ends, the
+reference treats them as terminal.
 """
 
 from __future__ import annotations

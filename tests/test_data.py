@@ -290,3 +290,47 @@ def test_rollout_does_not_depend_on_vector_width():
     one = evaluate(task, random_act(space), 5, n_envs=1)
     many = evaluate(task, random_act(space), 5, n_envs=4)
     assert one.returns == many.returns and one.lengths == many.lengths
+
+
+def test_prefix_sums_match_a_naive_sum():
+    from bench.data.rollout import _PrefixSums
+
+    rng = np.random.default_rng(5)
+    sums, ref = _PrefixSums(), []
+    for _ in range(3000):
+        if not ref or rng.random() < 0.05:
+            sums.append()
+            ref.append(0)
+        else:
+            i = int(rng.integers(len(ref)))
+            sums.add_one(i)
+            ref[i] += 1
+        q = int(rng.integers(len(ref) + 1))
+        assert sums.prefix(q) == sum(ref[:q])
+
+
+@pytest.mark.parametrize("budget", [1, 37, 400])
+def test_pair_budget_rollout_does_not_depend_on_vector_width(budget):
+    """With one env no episode is ever abandoned; wider vectors abandon and cut episodes, and
+    must still return exactly the same pairs."""
+    from bench.data.evaluation import random_act
+    from bench.data.rollout import rollout
+
+    task = get_task("CartPole-v1")
+    act = random_act(task.spaces()[1])
+
+    def step(obs, rngs):
+        return act(obs, rngs), np.zeros(len(rngs), bool)
+
+    runs = [rollout(task, step, base_seed=3, stream=0, pair_budget=budget, n_envs=n)
+            for n in (1, 4, 16)]
+    for eps in runs:
+        assert sum(e.length for e in eps) == budget
+        assert eps[-1].truncations[-1] or eps[-1].terminations[-1]
+    for other in runs[1:]:
+        assert [(e.index, e.seed, e.length) for e in other] == \
+            [(e.index, e.seed, e.length) for e in runs[0]]
+        for a, b in zip(runs[0], other):
+            np.testing.assert_array_equal(np.asarray(a.actions), np.asarray(b.actions))
+            np.testing.assert_array_equal(np.asarray(a.observations), np.asarray(b.observations))
+            assert a.truncations == b.truncations and a.terminations == b.terminations

@@ -593,12 +593,35 @@ def test_table1_wu_rows_learn_with_trpo_as_the_reference(name, hopper_ds):
     assert cls.Config().rl_algo == "ppo"
     with pytest.raises(ValueError, match="rl_algo must be one of"):
         cls.Config(rl_algo="sac")
+    with pytest.raises(ValueError, match="ppo_lr_schedule='linear' is PPO's"):
+        cls.Config(rl_algo="trpo", ppo_lr_schedule="linear")
+    with pytest.raises(ValueError, match="trpo_n_critic_updates must be a positive integer"):
+        cls.Config(rl_algo="trpo", trpo_n_critic_updates=0)
     cfg = cls.configure(PROFILES.spec("smoke"), {**rows[label], "n_envs": 2,
                                                  "ppo_n_steps": 256})
     res = cls(cfg).fit(method_input(hopper_ds, cls.needs, seed=0, env_step_budget=1024))
     assert res.info["learner"] == TRPO.__name__
     assert res.env_steps == 1024 and res.info["rounds"] == 2
-    # per rollout of 512: one TRPO step + 10 critic epochs x 4 minibatches of 128, + disc steps
-    assert res.grad_steps >= 2 * (1 + 10 * 4)
+    # per rollout of 512: one TRPO step + one critic pass of 4 minibatches of 167, + disc steps
+    assert res.grad_steps >= 2 * (1 + 4)
     acts = res.policy.act(hopper_ds.observations[:5].astype(np.float32))
     assert acts.shape == (5, 3) and np.all(np.abs(acts) <= 1)
+
+
+def test_profiles_split_the_rollout_over_sixteen_envs():
+    paper = ia.profile_overrides(PROFILES.spec("paper"))
+    assert paper["n_envs"] * paper["ppo_n_steps"] == ia.InteractionConfig.ppo_n_steps
+    assert (paper["n_envs"], paper["ppo_n_steps"]) == (16, 128)
+    assert ia.profile_overrides(PROFILES.spec("smoke"))["n_envs"] == 2
+    cfg = ia.InteractionConfig()
+    assert (cfg.n_envs, cfg.ppo_n_steps) == (1, 2048)  # the references' loop stays the default
+
+
+def test_estimates_follow_the_split_and_the_task():
+    from bench.harness.rates import env_step_extra_seconds, split_slowdown
+
+    assert split_slowdown(16) == 1.0 and split_slowdown(32) == 1.0
+    assert split_slowdown(1) == pytest.approx(2.68)
+    assert split_slowdown(10) == pytest.approx(2.68 / 2.12)
+    assert env_step_extra_seconds("Hopper-v4") == 0.0
+    assert env_step_extra_seconds("Ant-v4") > 0 > env_step_extra_seconds("HalfCheetah-v4")

@@ -44,3 +44,35 @@ def test_perf_interaction_runs_and_ends_with_its_two_lines(capsys):
     assert lines[-2].startswith("speedup: ") and lines[-1].startswith("ratio to raw: ")
     assert float(lines[-2].split()[1]) == pytest.approx(r["speedup"], abs=0.005)
     assert r["env_steps"] == 1024 and r["one_env_steps_per_s"] > 0 and r["split_steps_per_s"] > 0
+
+
+def test_ab_reads_the_closing_lines_of_every_perf_command():
+    from bench.perf.ab import parse_figures
+
+    assert parse_figures("fit: 131.2 s") == {"fit": 131.2}
+    assert parse_figures("build ratio to raw: 0.781") == {"build ratio to raw": 0.781}
+    assert parse_figures("eval ratio to raw: expert 0.893, ensemble 0.788") == {
+        "eval ratio to raw expert": 0.893, "eval ratio to raw ensemble": 0.788}
+    assert parse_figures("per-fit cost vs one fit: x2 0.970, x4 0.979, x8 1.027") == {
+        "per-fit cost vs one fit x2": 0.97, "per-fit cost vs one fit x4": 0.979,
+        "per-fit cost vs one fit x8": 1.027}
+    assert parse_figures("no figures here") == {}
+
+
+def test_ab_refuses_a_bad_base_and_a_non_perf_command():
+    from bench.core.errors import InputError
+    from bench.perf.ab import compare
+
+    with pytest.raises(InputError, match="is not a commit"):
+        compare("no-such-revision-xyz", ["perf", "data"], 1)
+    with pytest.raises(InputError, match="give a `bench perf"):
+        compare("HEAD", ["run", "--suite", "smoke"], 1)
+
+
+def test_perf_batching_quick_reports_every_batch_size(capsys):
+    from bench.perf import batching
+
+    r = batching.run(quick=True, sizes=(1, 2), n_pairs=500)
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("per-fit cost vs one fit: x2 ")
+    assert r["sizes"][1]["ratio"] == 1.0 and r["sizes"][2]["per_fit_s"] > 0

@@ -322,7 +322,7 @@ def test_two_runs_on_one_folder(tmp_path):
     assert codes in ([0, 0], [0, 2]), outs
     if codes == [0, 2]:
         err = next(e for rc, _, e in outs if rc == 2).strip().splitlines()
-        assert len(err) == 1 and "is in use by bench run" in err[0]
+        assert len(err) == 1 and "is in use by" in err[0] and "bench run" in err[0]
     else:  # the second started after the first finished: it found everything done
         assert any("3 already done" in o for _, o, _ in outs)
     assert (tmp_path / ".lock").read_text() == ""

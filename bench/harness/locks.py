@@ -75,10 +75,14 @@ class ResultsLock:
         except OSError:
             holder = self._read(fd)
             os.close(fd)
-            # the holder writes its name just after taking the flock: it may not be there yet
-            who = (f"{holder.get('purpose', 'bench run')} (pid {holder.get('pid', '?')} on "
+            # the holder writes its name just after taking the flock: until then the file is
+            # empty or still names the previous holder, so name it only when it is alive
+            pid = holder.get("pid")
+            named = (isinstance(pid, int) and holder.get("host") == socket.gethostname()
+                     and _alive(pid)) or (pid and holder.get("host") != socket.gethostname())
+            who = (f"{holder.get('purpose', self.purpose)} (pid {pid} on "
                    f"{holder.get('host', '?')}, since {holder.get('since', '?')})"
-                   if holder.get("pid") else "bench run (one starting just now)")
+                   if named else f"a {self.purpose} that has just taken the lock")
             raise LockError(
                 f"results folder {self.path.parent} is in use by {who}; wait for it to "
                 "finish or pass another --results folder") from None

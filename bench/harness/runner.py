@@ -130,8 +130,9 @@ def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     import gymnasium as gym
 
     from bench.data.datasets import SIDECAR, dataset_dir
+    from bench.data.experts import verified_expert_hash
     from bench.data.tasks import get_task
-    from bench.harness.jobs import dataset_id
+    from bench.harness.jobs import dataset_spec
 
     methods = load_methods()
     train = sum(methods.spec(c.method).estimate_seconds(profile, c)
@@ -142,9 +143,15 @@ def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
         steps = profile.eval_episodes * limit * 2
         eval_steps += steps
         eval_s += steps / EVAL_STEPS_PER_S.get(c.task, EVAL_STEPS_PER_S_OTHER)
-    build_pairs = 0
-    for ds_id, cell in {dataset_id(c): c for c in cells}.items():
-        if not (dataset_dir(ds_id) / SIDECAR).exists():
+    build_pairs, hashes = 0, {}
+    for spec, cell in {dataset_spec(c): c for c in cells}.items():
+        if cell.task not in hashes:
+            try:
+                hashes[cell.task] = verified_expert_hash(get_task(cell.task))
+            except BenchError:
+                hashes[cell.task] = None  # the run will say what is wrong with the expert
+        sha = hashes[cell.task]
+        if sha is None or not (dataset_dir(spec.dataset_id(sha)) / SIDECAR).exists():
             build_pairs += cell.dataset.total_pairs
     build_s = build_pairs / BUILD_PAIRS_PER_S
     return {"train_hours": train / 3600, "eval_env_steps": eval_steps,

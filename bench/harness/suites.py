@@ -159,12 +159,15 @@ PAPER_GAIL: tuple[tuple[str, Any], ...] = (
 #: the RL learner of Wu et al.'s reference (kristery/Imitation-Learning-from-Imperfect-
 #: Demonstration), which the paper ran for 2IWIL and IC-GAIL: TRPO, 5,000 env steps per
 #: iteration (split 10 x 500, a named deviation for speed like the profiles' PPO split),
-#: gamma 0.995, GAE 0.97, 2 x 100 tanh policy and value nets, raw observations; the critic's
-#: Adam at SB3-contrib's defaults (lr 1e-3, minibatch 128, 10 epochs)
+#: gamma 0.995, GAE 0.97, 2 x 100 tanh policy and value nets, raw observations, KL bound
+#: 0.01, damping 0.1, 10 conjugate-gradient steps, a halving line search; the value net by
+#: Adam 3e-4, one pass of 30 minibatches (ceil(5,000 / 30) = 167 rows) per iteration
 PAPER_WU_TRPO: tuple[tuple[str, Any], ...] = (
     ("rl_algo", "trpo"), ("n_envs", 10), ("ppo_n_steps", 500), ("ppo_gamma", 0.995),
     ("ppo_gae_lambda", 0.97), ("ppo_net_arch", (100, 100)), ("ppo_activation", "tanh"),
-    ("normalize_obs", False), ("ppo_learning_rate", 1e-3), ("ppo_batch_size", 128),
+    ("normalize_obs", False), ("ppo_learning_rate", 3e-4), ("ppo_batch_size", 167),
+    ("trpo_n_critic_updates", 1), ("trpo_cg_max_steps", 10),
+    ("trpo_line_search_shrinking_factor", 0.5),
 )
 #: 2IWIL's classifier as the reference code trains it (batch-averaged loss, raw inputs)
 PAPER_2IWIL: tuple[tuple[str, Any], ...] = (("classifier_loss", "reference"),

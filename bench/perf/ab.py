@@ -9,7 +9,8 @@ base first, the next this tree first, and so on), each in a fresh Python process
 tree's code first on ``PYTHONPATH``.  The machine's speed drifts by up to 1.7x within minutes,
 so figures measured at different times cannot be compared; within a round they can.  Every
 ``bench perf`` command ends with one line of ``name: number`` pairs (``fit: 131.2 s``,
-``eval ratio to raw: expert 0.89, ensemble 0.79``); that line is parsed, and the table gives,
+``eval ratio to raw: expert 0.89, ensemble 0.79``; ``perf interaction`` ends with two); those
+lines are parsed, and the table gives,
 per figure, the median under each version and the median over rounds of the per-round
 ratio (this tree / base).
 """
@@ -62,7 +63,11 @@ def _run_once(tree: Path, command: list[str]) -> dict[str, float]:
     if proc.returncode != 0 or not lines:
         tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
         raise InputError(f"`bench {' '.join(command)}` failed under {tree} ({tail})")
-    figures = parse_figures(lines[-1])
+    figures: dict[str, float] = {}
+    # the closing lines for scripts: one, or two for `perf interaction` (speedup, ratio)
+    for line in lines[-2:]:
+        if not line.startswith(" "):
+            figures.update(parse_figures(line))
     if not figures:
         raise InputError(f"`bench {' '.join(command)}` ended with {lines[-1]!r}, not a line of "
                          "figures; compare a `bench perf` command")
@@ -83,10 +88,13 @@ def compare(base: str, command: list[str], rounds: int) -> dict[str, dict[str, f
     sha = rev.stdout.strip()
     holder = Path(tempfile.mkdtemp(prefix="perf-ab-"))
     base_tree = holder / "base"
-    subprocess.run(["git", "-C", str(REPO_ROOT), "worktree", "add", "--detach", "-q",
-                    str(base_tree), sha], check=True)
     runs: dict[str, list[dict[str, float]]] = {"base": [], "this": []}
     try:
+        added = subprocess.run(["git", "-C", str(REPO_ROOT), "worktree", "add", "--detach",
+                                "-q", str(base_tree), sha], capture_output=True, text=True)
+        if added.returncode != 0:
+            raise InputError(f"cannot check out {base} into a temporary worktree "
+                             f"({added.stderr.strip() or 'git worktree add failed'})")
         for r in range(rounds):
             order = ("base", "this") if r % 2 == 0 else ("this", "base")
             for which in order:
@@ -98,6 +106,7 @@ def compare(base: str, command: list[str], rounds: int) -> dict[str, dict[str, f
         subprocess.run(["git", "-C", str(REPO_ROOT), "worktree", "remove", "--force",
                         str(base_tree)], capture_output=True)
         shutil.rmtree(holder, ignore_errors=True)
+        subprocess.run(["git", "-C", str(REPO_ROOT), "worktree", "prune"], capture_output=True)
     table: dict[str, dict[str, float]] = {}
     for name in runs["this"][0]:
         if not all(name in f for f in runs["base"] + runs["this"]):
@@ -110,7 +119,8 @@ def compare(base: str, command: list[str], rounds: int) -> dict[str, dict[str, f
                        "ratio_max": float(ratios.max())}
     width = max([len(n) for n in table] + [6])
     print(f"bench {' '.join(command)}: base {sha[:10]} vs this tree, {rounds} rounds "
-          "(medians; ratio = this / base, per round)")
+          "(medians; ratio = this / base, per round: above 1 is better for rates and ratios, "
+          "below 1 for times such as fit)")
     for name, row in table.items():
         print(f"  {name:<{width}}  base {row['base']:10.3f}  this {row['this']:10.3f}  "
               f"ratio {row['ratio']:6.3f} ({row['ratio_min']:.3f}-{row['ratio_max']:.3f})")

@@ -43,7 +43,8 @@ def run(quick: bool = False, sizes: tuple[int, ...] = SIZES, n_pairs: int = 50_0
     torch.set_num_threads(1)
     obs, acts = synthetic_hopper(n_pairs)
     epochs, rounds = (2, 2) if quick else (20, 5)
-    _fit_seconds(obs, acts, 1, 1)  # warm-up: TorchScript compilation, allocator
+    for g in sizes:  # warm-up: TorchScript compilation and its specialisation per shape
+        _fit_seconds(obs, acts, g, 1)
     per_fit: dict[int, list[float]] = {g: [] for g in sizes}
     for r in range(rounds):
         order = sizes[r % len(sizes):] + sizes[:r % len(sizes)]
