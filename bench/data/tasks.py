@@ -7,6 +7,7 @@ normalisation (read from the expert's card, so they always match the shipped exp
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 from dataclasses import dataclass
@@ -29,6 +30,10 @@ if acrobot.ENV_ID not in gym.registry:
         max_episode_steps=500,
         reward_threshold=-100.0,
     )
+
+
+#: spaces per env id, read once per process (see :meth:`Task.spaces`)
+_SPACES: dict[str, tuple[gym.Space, gym.Space]] = {}
 
 
 @dataclass(frozen=True)
@@ -64,12 +69,17 @@ class Task:
         return EXPERTS_DIR / self.name
 
     def spaces(self) -> tuple[gym.Space, gym.Space]:
-        """(observation space, action space), read from a throwaway env instance."""
-        env = self.make_env()
-        try:
-            return env.observation_space, env.action_space
-        finally:
-            env.close()
+        """(observation space, action space), read once from a throwaway env instance
+        (building a MuJoCo env parses its XML: a few ms, which a suite of 1,000 cells asks
+        for several times per cell); copies, so callers cannot change the cached ones."""
+        if self.env_id not in _SPACES:
+            env = self.make_env()
+            try:
+                _SPACES[self.env_id] = (env.observation_space, env.action_space)
+            finally:
+                env.close()
+        obs_space, act_space = _SPACES[self.env_id]
+        return copy.deepcopy(obs_space), copy.deepcopy(act_space)
 
     @property
     def discrete(self) -> bool:
