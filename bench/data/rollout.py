@@ -87,6 +87,7 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
     # O(episodes) per row, most of a long build's time.  Kept incrementally instead (exact).
     lengths = _PrefixSums()
     first_open = 0  # every episode before this index has ended
+    stepped = 0  # pairs recorded so far, all episodes: no check can fire while below budget
 
     def covered_before(index: int) -> int:
         # lower bound on the pairs that episodes < index will contribute
@@ -118,24 +119,29 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
             actions, flags = step_fn(obs_batch, [slots[i][1] for i in active])
             for row, i in enumerate(active):
                 ep, rng, _ = slots[i]
-                # only this episode's own length changes before the second check below
-                before = covered_before(ep.index) if pair_budget is not None else 0
-                if pair_budget is not None and before >= pair_budget:
+                # earlier episodes hold at most `stepped` pairs, so below the budget neither
+                # check below can fire; only this episode's own length changes between them
+                full = pair_budget is not None and stepped >= pair_budget
+                before = covered_before(ep.index) if full else 0
+                if full and before >= pair_budget:
                     slots[i] = None  # abandoned: earlier episodes already fill the budget
                     continue
                 action = actions[row]
                 obs, reward, term, trunc, _ = envs[i].step(action)
                 ep.rewards.append(float(reward))
                 lengths.add_one(ep.index)
+                stepped += 1
                 ep.terminations.append(bool(term))
                 ep.truncations.append(bool(trunc))
                 if record:
                     ep.actions.append(action)
                     ep.flags.append(bool(flags[row]))
                     ep.observations.append(obs)
-                budget_hit = (pair_budget is not None
-                              and before + ep.length >= pair_budget
-                              and first_open >= ep.index)
+                budget_hit = False
+                if pair_budget is not None and stepped >= pair_budget:
+                    if not full:
+                        before = covered_before(ep.index)
+                    budget_hit = before + ep.length >= pair_budget and first_open >= ep.index
                 if term or trunc or budget_hit:
                     if budget_hit and not (term or trunc):
                         ep.truncations[-1] = True
