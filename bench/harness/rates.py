@@ -13,6 +13,11 @@ from __future__ import annotations
 EVAL_STEPS_PER_S = {"Hopper-v4": 11_000, "Walker2d-v4": 8_300, "HalfCheetah-v4": 20_000,
                     "Ant-v4": 4_900}
 EVAL_STEPS_PER_S_OTHER = 4_900
+#: evaluation env steps per episode per task: the published table2 records' medians of
+#: ``eval_env_steps`` over 100 episodes (50 per acting protocol; learners fall early on
+#: Hopper, Walker2d and Ant); other tasks take their time limit, an upper bound
+EVAL_STEPS_PER_EPISODE = {"Hopper-v4": 245, "Walker2d-v4": 225, "HalfCheetah-v4": 1_000,
+                          "Ant-v4": 785}
 #: dataset collection pairs/s (``bench perf data``, Hopper, session 5: 0.77 of a raw step
 #: rate of about 13,000), for datasets the store does not hold yet
 BUILD_PAIRS_PER_S = 8_000

@@ -25,7 +25,12 @@ from bench.harness.definition import cell_definition, stale_reason
 from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
 from bench.harness.methods import IMPORTED_PLUGINS, load_methods
-from bench.harness.rates import BUILD_PAIRS_PER_S, EVAL_STEPS_PER_S, EVAL_STEPS_PER_S_OTHER
+from bench.harness.rates import (
+    BUILD_PAIRS_PER_S,
+    EVAL_STEPS_PER_EPISODE,
+    EVAL_STEPS_PER_S,
+    EVAL_STEPS_PER_S_OTHER,
+)
 from bench.harness.records import ResultRecord, read_record, write_record
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
@@ -124,8 +129,9 @@ def group_jobs(cells: list[Cell], max_batch: int = MAX_BATCH) -> list[Job]:
 
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     """Rough one-core compute of the cells: each method estimates its own training time;
-    evaluation runs every episode twice (deterministic and sampled acting) for at most the
-    task's time limit at the task's rate in :data:`EVAL_STEPS_PER_S`; datasets the store
+    evaluation runs every episode twice (deterministic and sampled acting), each as long as
+    the published records' episodes of the task (others: the time limit), at the task's rate
+    in :data:`EVAL_STEPS_PER_S`; datasets the store
     lacks are built at :data:`BUILD_PAIRS_PER_S`."""
     import gymnasium as gym
 
@@ -139,8 +145,9 @@ def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
                 for c in cells if c.method in methods)
     eval_steps, eval_s = 0, 0.0
     for c in cells:
-        limit = gym.spec(get_task(c.task).env_id).max_episode_steps or 1000
-        steps = profile.eval_episodes * limit * 2
+        per_episode = EVAL_STEPS_PER_EPISODE.get(c.task) or (
+            gym.spec(get_task(c.task).env_id).max_episode_steps or 1000)
+        steps = profile.eval_episodes * per_episode * 2
         eval_steps += steps
         eval_s += steps / EVAL_STEPS_PER_S.get(c.task, EVAL_STEPS_PER_S_OTHER)
     build_pairs, hashes = 0, {}
@@ -235,7 +242,7 @@ def main(args: argparse.Namespace) -> Path | None:
                   f"seed={c.seed}{flag}")
         print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
               f"({est['train_hours']:.2f} h training, {est['eval_hours']:.2f} h evaluation of "
-              f"at most {est['eval_env_steps']:.3g} env steps, {est['build_hours']:.2f} h "
+              f"about {est['eval_env_steps']:.3g} env steps, {est['build_hours']:.2f} h "
               f"building datasets); {rates_note(cells)}")
         return None
     if missing:
