@@ -129,8 +129,9 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
                 action = actions[row]
                 obs, reward, term, trunc, _ = envs[i].step(action)
                 ep.rewards.append(float(reward))
-                lengths.add_one(ep.index)
-                stepped += 1
+                if pair_budget is not None:
+                    lengths.add_one(ep.index)
+                    stepped += 1
                 ep.terminations.append(bool(term))
                 ep.truncations.append(bool(trunc))
                 if record:
