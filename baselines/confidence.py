@@ -259,6 +259,10 @@ class TwoIWIL(InteractionMethod):
     Config: ClassVar[type] = IWILConfig
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)}
+    # dry-run rates (session 5, table1 paper records, Hopper, seed 0): 1M steps in 509 s with
+    # PPO (IC-GAIL's 437 s: the classifier's 25,000 steps about 72 s) and 299 s with TRPO
+    step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_290, "trpo": 1 / 4_380}
+    pretrain_seconds: ClassVar[float] = 72.0
 
     def fit(self, data: MethodInput) -> FitResult:
         """Classifier, then weighted GAIL within the env-step budget."""
@@ -323,6 +327,9 @@ class ICGAIL(InteractionMethod):
                    "non-optimality-weighted labelled demos, alpha = max(mean r, 0.7)")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = ICGAILConfig
+    # dry-run rates (session 5, table1 paper records, Hopper, seed 0): 1M steps in 437 s
+    # with PPO, 298 s with TRPO (5,000-step rollouts, one critic pass)
+    step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_290, "trpo": 1 / 3_340}
 
     def fit(self, data: MethodInput) -> FitResult:
         """Adversarial training with IC-GAIL's loss within the env-step budget."""

@@ -361,6 +361,30 @@ class TREX(InteractionMethod):
     Config: ClassVar[type] = TREXConfig
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "n_pairs": (PAIRS_PAPER, 200), "train_steps": (STEPS_PAPER, 50)}
+    # dry-run rates (session 5): PPO on the learned reward at about imitation GAIL's rate.
+    # Reward learning does not scale with its step count: quick runs (2,000 steps per net)
+    # took 240-330 s for all five nets (about 30 ms per step), while at the paper budget
+    # (10,000 steps per net) one Hopper run was on net 2 of 5 after 60 min (over 30 min per
+    # net): the later steps run about 7x slower (not explained yet; synthetic data of the
+    # same shapes stays at one speed)
+    step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_000}
+    EARLY_STEPS, EARLY_S, LATE_S = 2_000, 0.03, 0.22
+
+    @classmethod
+    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+        """PPO's share as for every interaction method, plus reward learning at the measured
+        per-step costs (early and late steps)."""
+        cfg = cls.configure(profile, dict(cell.overrides))
+        steps = int(cfg.train_steps)
+        per_net = (min(steps, cls.EARLY_STEPS) * cls.EARLY_S
+                   + max(steps - cls.EARLY_STEPS, 0) * cls.LATE_S)
+        return super().estimate_seconds(profile, cell) + cfg.n_models * per_net
+
+    @classmethod
+    def estimate_basis(cls) -> str:
+        return (super().estimate_basis() + f"; reward learning {cls.EARLY_S * 1e3:.0f} ms per "
+                f"step for the first {cls.EARLY_STEPS:,} steps of each net, "
+                f"{cls.LATE_S * 1e3:.0f} ms after")
 
     def fit(self, data: MethodInput) -> FitResult:
         """Reward learning, then PPO within the env-step budget."""
