@@ -57,6 +57,7 @@ def test_ab_reads_the_closing_lines_of_every_perf_command():
         "per-fit cost vs one fit x2": 0.97, "per-fit cost vs one fit x4": 0.979,
         "per-fit cost vs one fit x8": 1.027}
     assert parse_figures("no figures here") == {}
+    assert parse_figures("Hopper-v4: raw env 13,029 steps/s (random actions) | build 0.8") == {}
 
 
 def test_ab_refuses_a_bad_base_and_a_non_perf_command():

@@ -40,9 +40,10 @@ def parse_figures(line: str) -> dict[str, float]:
     ``fit: 131.2 s`` gives ``{"fit": 131.2}``; ``eval ratio to raw: expert 0.89, ensemble
     0.79`` gives ``{"eval ratio to raw expert": 0.89, "eval ratio to raw ensemble": 0.79}``.
     """
-    head, sep, rest = line.partition(":")
-    if not sep:
-        return {}
+    item = rf"(?:[A-Za-z]\S*(?:\s+[A-Za-z]\S*)*\s+)?{_NUMBER}(?:\s+s)?"
+    if not re.fullmatch(rf"[a-z][\w -]*:\s+{item}(?:,\s+{item})*\s*", line):
+        return {}  # not a closing line of figures (a table row, a sentence)
+    head, _, rest = line.partition(":")
     head = head.strip()
     out: dict[str, float] = {}
     for part in rest.split(","):
