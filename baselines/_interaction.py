@@ -357,24 +357,32 @@ class BudgetLinearDecay:
         return self.lr * max(0.0, 1.0 - done / self.budget)
 
 
+def minibatch(cfg: InteractionConfig, sched: Schedule) -> int:
+    """The learner's minibatch: ``ppo_batch_size``, at most one rollout."""
+    return min(cfg.ppo_batch_size, sched.rollout)
+
+
+def policy_kwargs(cfg: InteractionConfig) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` of the learner: separate actor and critic of ``ppo_net_arch``."""
+    arch = list(cfg.ppo_net_arch)
+    return dict(net_arch=dict(pi=arch, vf=arch), activation_fn=ACTIVATIONS[cfg.ppo_activation],
+                log_std_init=cfg.ppo_log_std_init)
+
+
 def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
              cls: type[PPO] = PPO, **extra: Any) -> PPO:
     """SB3 PPO with ``cfg``'s settings on ``venv`` (seeded: torch, numpy, action space, env)."""
-    act = ACTIVATIONS[cfg.ppo_activation]
-    arch = list(cfg.ppo_net_arch)
     lr: Any = cfg.ppo_learning_rate
     if cfg.ppo_lr_schedule == "linear":
         lr = BudgetLinearDecay(cfg.ppo_learning_rate, sched.env_steps)
     model = cls(
         "MlpPolicy", venv, n_steps=sched.n_steps,
-        batch_size=min(cfg.ppo_batch_size, sched.rollout), n_epochs=cfg.ppo_n_epochs,
+        batch_size=minibatch(cfg, sched), n_epochs=cfg.ppo_n_epochs,
         learning_rate=lr, gamma=cfg.ppo_gamma,
         gae_lambda=cfg.ppo_gae_lambda, clip_range=cfg.ppo_clip_range,
         ent_coef=cfg.ppo_ent_coef, vf_coef=cfg.ppo_vf_coef, clip_range_vf=cfg.ppo_clip_range_vf,
         max_grad_norm=cfg.ppo_max_grad_norm,
-        policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), activation_fn=act,
-                           log_std_init=cfg.ppo_log_std_init),
-        seed=seed, device="cpu", verbose=0, **extra)
+        policy_kwargs=policy_kwargs(cfg), seed=seed, device="cpu", verbose=0, **extra)
     if isinstance(lr, BudgetLinearDecay):
         lr.model = model
     return model
@@ -445,24 +453,17 @@ def make_trpo(cfg: Any, venv: VecEnv, sched: Schedule, seed: int) -> Any:
     """SB3-contrib TRPO with ``cfg``'s settings on ``venv`` (seeded like :func:`make_ppo`)."""
     from sb3_contrib import TRPO
 
-    arch = list(cfg.ppo_net_arch)
     with warnings.catch_warnings():
         # 5,000 / 167 leaves a short last minibatch, as the reference's 30 slices do
         warnings.filterwarnings("ignore", message="You have specified a mini-batch size")
-        return _trpo(TRPO, cfg, venv, sched, seed, arch)
-
-
-def _trpo(trpo_cls: type, cfg: Any, venv: VecEnv, sched: Schedule, seed: int, arch: list) -> Any:
-    return trpo_cls(
-        "MlpPolicy", venv, n_steps=sched.n_steps,
-        batch_size=min(cfg.ppo_batch_size, sched.rollout), learning_rate=cfg.ppo_learning_rate,
-        gamma=cfg.ppo_gamma, gae_lambda=cfg.ppo_gae_lambda, target_kl=cfg.trpo_target_kl,
-        cg_damping=cfg.trpo_cg_damping, cg_max_steps=cfg.trpo_cg_max_steps,
-        line_search_shrinking_factor=cfg.trpo_line_search_shrinking_factor,
-        n_critic_updates=cfg.trpo_n_critic_updates,
-        policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), activation_fn=ACTIVATIONS[
-            cfg.ppo_activation], log_std_init=cfg.ppo_log_std_init),
-        seed=seed, device="cpu", verbose=0)
+        return TRPO(
+            "MlpPolicy", venv, n_steps=sched.n_steps, batch_size=minibatch(cfg, sched),
+            learning_rate=cfg.ppo_learning_rate, gamma=cfg.ppo_gamma,
+            gae_lambda=cfg.ppo_gae_lambda, target_kl=cfg.trpo_target_kl,
+            cg_damping=cfg.trpo_cg_damping, cg_max_steps=cfg.trpo_cg_max_steps,
+            line_search_shrinking_factor=cfg.trpo_line_search_shrinking_factor,
+            n_critic_updates=cfg.trpo_n_critic_updates, policy_kwargs=policy_kwargs(cfg),
+            seed=seed, device="cpu", verbose=0)
 
 
 def make_learner(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int) -> Any:
@@ -476,7 +477,7 @@ def learner_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
     """Optimiser steps of the learner: PPO's minibatch steps, or TRPO's one policy step plus
     its critic's minibatch steps per rollout."""
     if getattr(cfg, "rl_algo", "ppo") == "trpo":
-        per_epoch = math.ceil(sched.rollout / min(cfg.ppo_batch_size, sched.rollout))
+        per_epoch = math.ceil(sched.rollout / minibatch(cfg, sched))
         return sched.n_rounds * (1 + cfg.trpo_n_critic_updates * per_epoch)
     return ppo_grad_steps(cfg, sched)
 
@@ -515,7 +516,7 @@ def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Call
 
 def ppo_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
     """Optimiser steps PPO took: epochs x minibatches per rollout, per round."""
-    per_epoch = math.ceil(sched.rollout / min(cfg.ppo_batch_size, sched.rollout))
+    per_epoch = math.ceil(sched.rollout / minibatch(cfg, sched))
     return sched.n_rounds * cfg.ppo_n_epochs * per_epoch
 
 
