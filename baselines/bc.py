@@ -47,7 +47,7 @@ def pairs_of(cell: Any) -> int:
 def member_samples(cfg: BCNDConfig, n_pairs: float) -> float:
     """Member-sample updates of one fit: every trained member sees its share every epoch."""
     per_member = n_pairs / cfg.n_trained if cfg.split == "disjoint" else n_pairs
-    return cfg.n_trained * per_member * cfg.epochs * cfg.n_iterations
+    return cfg.n_trained * per_member * cfg.passes * cfg.n_iterations
 
 
 class BCFamily(Method):
@@ -58,7 +58,8 @@ class BCFamily(Method):
     Config: ClassVar[type] = BCNDConfig
     supports_batched_fits: ClassVar[bool] = True
     preset: ClassVar[str] = "paper"
-    added_config_fields: ClassVar[dict[str, Any]] = {"acting": "ensemble"}  # session 6
+    added_config_fields: ClassVar[dict[str, Any]] = {"acting": "ensemble",  # session 6
+                                                      "epoch_over": "split"}  # session 7
 
     @classmethod
     def default_config(cls) -> BCNDConfig:

@@ -18,6 +18,7 @@ WEIGHT_NORMS = ("eta", "none", "batch_mean", "eta_lr")
 ACTIVATIONS = ("tanh", "relu")
 PROGRAMS = ("script", "eager")
 ACTINGS = ("ensemble", "first_member")
+EPOCH_OVERS = ("split", "dataset")
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,19 @@ class BCNDConfig:
         batch_size: minibatch size (paper: 128).
         epochs: passes over each member's own split per iteration (paper: 500). An epoch is
             one shuffled pass in minibatches of ``batch_size``; the last minibatch may be short.
+            See ``epoch_over`` for the other reading of the paper's "500 epochs".
+        epoch_over: what one epoch covers for members on disjoint splits (Algorithm 1 samples
+            each member's minibatches from its split D^k and leaves their number L open):
+
+            * ``"split"`` (default): one pass over D^k, so with K splits a member takes 1/K of
+              BC-Single's steps and a fit costs M x BC.
+            * ``"dataset"``: as many pairs as D holds, i.e. K_split shuffled passes over D^k
+              per epoch (K_split = :attr:`n_trained`), so every member takes BC-Single's steps
+              (up to the short last minibatches) and the fit costs K x M x BC, the cost that
+              section 5.4 states. Identical to ``epochs`` x K_split with ``"split"``.
+
+            Members on ``"full"`` or ``"bootstrap"`` data already see |D| pairs per pass, so
+            the two readings coincide for them.
         split: ``"disjoint"`` splits D into K disjoint sets, one per member (Algorithm 1, line
             3); ``"full"`` trains every member on all of D (BC-Ensemble, BC-Single);
             ``"bootstrap"`` gives each member its own resample of D with replacement, |D|
@@ -110,6 +124,7 @@ class BCNDConfig:
     program: str = "script"
     flush_denormals: bool = True
     acting: str = "ensemble"
+    epoch_over: str = "split"
 
     def __post_init__(self) -> None:
         # Lists arrive from JSON and from users; store tuples so the config stays hashable.
@@ -145,6 +160,7 @@ class BCNDConfig:
         if not isinstance(self.flush_denormals, bool):
             raise ValueError(f"flush_denormals must be a bool, got {self.flush_denormals!r}")
         _check_choice("acting", self.acting, ACTINGS)
+        _check_choice("epoch_over", self.epoch_over, EPOCH_OVERS)
         try:
             torch.device(self.device)
         except (RuntimeError, ValueError) as exc:
@@ -165,6 +181,13 @@ class BCNDConfig:
         first K_old and the returned policy is the first K of the last iteration.
         """
         return max(self.n_members, self.k_old)
+
+    @property
+    def passes(self) -> int:
+        """Shuffled passes of each member over its own data per iteration (see ``epoch_over``)."""
+        if self.epoch_over == "dataset" and self.split == "disjoint":
+            return self.epochs * self.n_trained
+        return self.epochs
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (tuples become lists); inverse of :meth:`from_dict`."""

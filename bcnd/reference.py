@@ -132,7 +132,7 @@ def fit_reference(obs: np.ndarray, acts: np.ndarray, action_dim: int, box: bool,
         members = init_members(k, sizes, box, cfg, gen)
         opts = [torch.optim.Adam(m.parameters(), lr=cfg.learning_rate, betas=cfg.adam_betas,
                                  eps=cfg.adam_eps) for m in members]
-        for _ in range(cfg.epochs):
+        for _ in range(cfg.passes):
             orders = [split[torch.randperm(len(split), generator=gen)] for split in splits]
             for member, opt, order in zip(members, opts, orders):
                 for start in range(0, len(order), cfg.batch_size):

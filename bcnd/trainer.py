@@ -296,7 +296,7 @@ class _BatchedProgram:
             wall = time.perf_counter() - start
             for g in range(self.n_fits):
                 rows = slice(g * self.k, (g + 1) * self.k)
-                steps = self.member_steps[rows] * cfg.epochs
+                steps = self.member_steps[rows] * cfg.passes
                 stats = IterationStats(
                     iteration=it + 1,
                     loss=float(member_loss[rows].mean()),
@@ -401,7 +401,7 @@ class _BatchedProgram:
         return obs, acts, coef, coef.sum(2, keepdim=True)
 
     def _train_iteration(self) -> torch.Tensor:
-        """``epochs`` passes of every member over its split; returns final-epoch loss sums (E,)."""
+        """``cfg.passes`` passes of each member over its split; returns last-pass loss sums (E,)."""
         cfg, net, opt = self.cfg, self.net, self.opt
         loss_sum = torch.zeros(self.n_models, device=self.device)
         steps_before = torch.zeros(self.n_models, dtype=torch.float64, device=self.device)
@@ -421,9 +421,9 @@ class _BatchedProgram:
             adam_lists = opt.fused_lists()
         ensemble = Ensemble(net.weights, net.biases, net.grad_weights, net.grad_biases,
                             net.extra, net.grad_extra)
-        for epoch in range(cfg.epochs):
+        for epoch in range(cfg.passes):
             batches = self._epoch_batches()
-            track = epoch == cfg.epochs - 1
+            track = epoch == cfg.passes - 1
             if epoch_fn is not None:
                 epoch_fn(EpochBatches(*batches), ensemble,
                          AdamState(*adam_lists, float(self.lr_host[0]), opt.beta1, opt.beta2,

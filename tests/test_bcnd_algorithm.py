@@ -101,6 +101,25 @@ def test_k1_m1_disjoint_equals_bc_single():
     assert torch.equal(a.params, b.params)
 
 
+@pytest.mark.parametrize("split, passes", [("disjoint", 3), ("full", 1), ("bootstrap", 1)])
+def test_an_epoch_over_the_dataset_is_k_passes_over_a_split(split, passes):
+    """epoch_over="dataset" gives each of K members on disjoint splits K passes of its split
+    per epoch (BC's steps); members on all of D or on resamples of it are unaffected."""
+    obs, acts = _sine_data(n=300)
+    base = {"n_members": 3, "n_iterations": 2, "batch_size": 64, "hidden_sizes": (16,),
+            "seed": 5, "split": split}
+    over_d = BCND(BCNDConfig(epochs=2, epoch_over="dataset", **base), BOX1).fit(obs, acts)
+    passes_of_dk = BCND(BCNDConfig(epochs=2 * passes, **base), BOX1).fit(obs, acts)
+    assert torch.equal(over_d.params, passes_of_dk.params)
+    steps = over_d.training_stats[0].member_grad_steps
+    bc = BCND(BCNDConfig.bc_single(epochs=2, batch_size=64, hidden_sizes=(16,)), BOX1).fit(obs,
+                                                                                         acts)
+    per_member_bc = bc.training_stats[0].member_grad_steps
+    assert steps == 3 * 2 * passes * math.ceil((300 if passes == 1 else 100) / 64)
+    if split == "disjoint":  # 3 x ceil(100/64) = 6 steps per epoch against BC's ceil(300/64) = 5
+        assert per_member_bc <= steps / 3 <= per_member_bc * 1.25
+
+
 def test_bc_single_equals_plain_autograd_bc():
     """BC-Single reproduces a textbook autograd + torch.optim.Adam BC loop step for step."""
     obs, acts = _sine_data(n=300)
@@ -321,6 +340,7 @@ def test_k_old_above_k_trains_k_old_members_and_returns_k():
     {"n_members": 2, "n_iterations": 2, "split": "full"},
     {"n_members": 3, "n_iterations": 1, "split": "bootstrap"},
     {"n_members": 3, "n_iterations": 2, "activation": "relu", "program": "eager"},
+    {"n_members": 3, "n_iterations": 2, "epoch_over": "dataset"},
 ], ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
 def test_fast_trainer_equals_the_readable_algorithm(changes):
     """bcnd.trainer's batched program ends where bcnd.reference's plain loop ends."""

@@ -75,6 +75,8 @@ def test_config_presets():
         {"program": "jit"},
         {"flush_denormals": 1},
         {"n_members": True},
+        {"acting": "median"},
+        {"epoch_over": "member"},
     ],
 )
 def test_config_rejects_bad_values(kwargs):
