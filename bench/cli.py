@@ -273,9 +273,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-figures", action="store_true")
     rp.add_argument("--include-stale", action="store_true",
                     help="keep stale records in the tables (labelled [stale])")
-    rp.add_argument("--acting", default="deterministic", choices=["deterministic", "stochastic"],
-                    help="which score to tabulate: mean actions, or actions sampled from the "
-                         "learned policy on the same episodes")
+    rp.add_argument("--acting", default="profile",
+                    choices=["profile", "deterministic", "stochastic"],
+                    help="which score to tabulate: mean actions, actions sampled from the "
+                         "learned policy on the same episodes, or (default) each record's "
+                         "profile's choice (paper: sampled; quick, smoke: mean actions)")
     rp.set_defaults(func=_cmd_report)
     return p
 

@@ -31,22 +31,32 @@ PROBLEM: list[str] = ["task", "noise", "eps", "n_pairs"]
 ALL_TASKS = "all tasks"
 
 #: which score a frame's ``score`` column holds
-ACTING = ("deterministic", "stochastic")
+ACTING = ("deterministic", "stochastic", "profile")
 
 _COMPUTE = ("wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps", "eval_env_steps")
 
 
-def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
+def profile_acting(profile: str) -> str:
+    """The protocol a profile's records are reported under by default (``Profile.report_acting``;
+    deterministic for a profile this code no longer defines)."""
+    from bench.harness.suites import PROFILES
+
+    return PROFILES.spec(profile).report_acting if profile in PROFILES else "deterministic"
+
+
+def records_frame(records: Iterable[ResultRecord], acting: str = "profile"
                   ) -> pd.DataFrame:
     """One row per record (ok and failed) with its coordinates, score, compute and error.
 
     ``eps`` is NaN for pooled (Table 1) data; ``score`` is NaN for failed cells.  ``score``
-    is the deterministic-acting score, or with ``acting="stochastic"`` the sampled-action one
-    (NaN for records made before both were recorded); both are also columns of their own,
-    beside the mean x distance per episode (locomotion tasks).
+    is the deterministic-acting score, with ``acting="stochastic"`` the sampled-action one
+    (NaN for records made before both were recorded), and with ``"profile"`` the one the
+    record's profile names (column ``acting``); both are also columns of their own, beside the
+    mean x distance per episode (locomotion tasks).
     """
     rows = []
     for r in records:
+        used = profile_acting(r.profile) if acting == "profile" else acting
         err = r.error or {}
         message = str(err.get("message", "") or "").strip()
         ds = r.dataset or {}
@@ -59,7 +69,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
             "label": r.label, "kind": r.kind, "task": r.task, "noise": r.noise,
             "eps": float("nan") if r.eps is None else float(r.eps),
             "n_pairs": int(r.n_pairs), "seed": int(r.seed), "status": r.status,
-            "score": sto if acting == "stochastic" else det,
+            "score": sto if used == "stochastic" else det, "acting": used,
             "score_deterministic": det, "score_stochastic": sto,
             "x_distance": float(np.mean(xs)) if xs else float("nan"),
             "stand_still": _float((r.episodes or {}).get("stand_still_normalized")),
@@ -74,7 +84,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "deterministic"
             "error_message": message.splitlines()[0] if message else "",
         })
     columns = ["cell_id", "suite", "profile", "method", "label", "kind", "task", "noise", "eps",
-               "n_pairs", "seed", "status", "score", "score_deterministic",
+               "n_pairs", "seed", "status", "score", "acting", "score_deterministic",
                "score_stochastic", "x_distance", "stand_still", "n_episodes", "given", "dataset_id",
                "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "config_key",
                "error_type", "error_message"]

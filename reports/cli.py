@@ -61,6 +61,6 @@ def main(args: argparse.Namespace) -> Path:
                         reps=int(getattr(args, "reps", None) or 2000),
                         stale=getattr(args, "stale", None),
                         include_stale=bool(getattr(args, "include_stale", False)),
-                        acting=getattr(args, "acting", None) or "deterministic")
+                        acting=getattr(args, "acting", None) or "profile")
     print(path)
     return path

@@ -52,13 +52,14 @@ class Report:
 
 def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
                  stale: dict[str, str] | None = None, include_stale: bool = False,
-                 acting: str = "deterministic") -> Report:
+                 acting: str = "profile") -> Report:
     """Read ``results_dir``'s records and aggregate them (no files written).
 
     ``stale`` maps the cell ids of stale records (see :mod:`bench.harness.definition`) to the
     reason; they are left out of every table unless ``include_stale``.  ``acting`` picks the score
-    shown: ``deterministic`` (the record's score) or ``stochastic`` (sampled actions on the
-    same episodes).
+    shown: ``deterministic`` (the record's score), ``stochastic`` (sampled actions on the
+    same episodes) or ``profile`` (each record's profile's ``report_acting``: sampled at the
+    paper's budget, deterministic at reduced ones).
 
     Raises :class:`bench.harness.records.RecordError` for a missing folder or a damaged record and
     :class:`ReportError` when there is nothing finished to report.
@@ -72,8 +73,7 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
         raise ReportError(f"unknown acting protocol {acting!r}; use one of "
                           f"{', '.join(agg_mod.ACTING)}")
     cells = agg_mod.records_frame(records, acting=acting)
-    notes = [f"scores: {acting} acting" + (" (sampled actions on the same episodes)"
-                                            if acting == "stochastic" else "")]
+    notes = [_acting_note(cells, acting)]
     stale = stale or {}
     if stale:
         first_id, first = next(iter(stale.items()))
@@ -104,6 +104,18 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
                   poi=agg_mod.improvement_table(cells, reps=reps, seed=seed),
                   compute=agg_mod.compute_table(cells), failed=agg_mod.failed_table(cells),
                   suites=suites, notes=notes)
+
+
+def _acting_note(cells: pd.DataFrame, acting: str) -> str:
+    words = {"deterministic": "deterministic acting (mean action / argmax)",
+             "stochastic": "stochastic acting (actions sampled from the learned policy, on the "
+                           "same episodes)"}
+    if acting != "profile":
+        return f"scores: {words[acting]}"
+    used = cells.groupby("profile")["acting"].first()
+    parts = [f"{prof} profile: {words[a]}" for prof, a in used.items()]
+    return ("scores: " + "; ".join(parts) + " (each profile's default; `bench report --acting "
+            "deterministic|stochastic` shows the other)")
 
 
 def suite_tables(report: Report, suite: str) -> list[tables.Table]:
@@ -196,7 +208,7 @@ def _formats(formats: Sequence[str] | str) -> list[str]:
 def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: bool = True,
                  out_dir: Path | None = None, reps: int = 2000, seed: int = 0,
                  stale: dict[str, str] | None = None, include_stale: bool = False,
-                 acting: str = "deterministic") -> Path:
+                 acting: str = "profile") -> Path:
     """Write the report of ``results_dir`` and return the path of the main report file.
 
     Args:

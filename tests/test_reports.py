@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import shutil
@@ -395,3 +396,26 @@ def test_records_of_another_config_under_one_label_are_left_out(tmp_path) -> Non
     row = report.agg[report.agg["label"] == "BCND"].iloc[0]
     assert row["n"] == 1 and row["mean"] == pytest.approx(0.6)
     assert any("made under another config" in n for n in report.notes)
+
+
+def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> None:
+    """By default paper-profile records show the sampled-action score and reduced budgets the
+    mean-action one; --acting picks one protocol for all."""
+    records = tmp_path / "records"
+    for profile, task in (("paper", "Hopper-v4"), ("quick", "Ant-v4")):
+        rec = make_record(suite="fig2", label="BCND", method="bcnd", task=task, seed=0,
+                          score=0.9)
+        rec = dataclasses.replace(rec, profile=profile,
+                                  stochastic={"returns": [20.0, 20.0], "normalized": [0.2, 0.2]})
+        write_record(rec, records)
+    report = build_report(tmp_path, reps=REPS)
+    by_task = report.cells.set_index("task")
+    assert by_task.loc["Hopper-v4", "score"] == pytest.approx(0.2)
+    assert by_task.loc["Hopper-v4", "acting"] == "stochastic"
+    assert by_task.loc["Ant-v4", "score"] == pytest.approx(0.9)
+    assert by_task.loc["Ant-v4", "acting"] == "deterministic"
+    assert "paper profile: stochastic acting" in report.notes[0]
+    assert "quick profile: deterministic acting" in report.notes[0]
+    for acting, want in (("deterministic", 0.9), ("stochastic", 0.2)):
+        cells = build_report(tmp_path, reps=REPS, acting=acting).cells
+        assert cells["score"].tolist() == pytest.approx([want, want])

@@ -31,6 +31,13 @@ class Profile:
         offline_steps: gradient steps of offline-RL references (d3rlpy's MuJoCo
             reproductions use 500,000).
         max_pairs: cap on N (smoke runs only), None for no cap.
+        report_acting: the score reports show by default for this profile's records (every
+            record holds both): ``"stochastic"`` (actions sampled from the learned policy) at
+            the paper's budget, where that protocol reproduces the paper's Ant row and its
+            discrete-task claim and is how the paper's own normalisation reference, its expert,
+            was evaluated; ``"deterministic"`` (mean action / argmax) at reduced budgets, which
+            end before a Gaussian member's log-std narrows from its start, so sampled scores
+            there measure the budget (README, "Interpretations").
     """
 
     name: str
@@ -41,12 +48,13 @@ class Profile:
     offline_steps: int
     max_pairs: int | None = None
     description: str = ""
+    report_acting: str = "deterministic"
 
 
 PROFILES: Registry[Profile] = Registry("profile")
 for _p in [
     Profile("paper", epochs=500, seeds=5, eval_episodes=50, env_steps=1_000_000,
-            offline_steps=500_000,
+            offline_steps=500_000, report_acting="stochastic",
             description="the paper's settings (500 epochs, 5 runs; 1M env steps, 500k "
                         "offline-RL steps)"),
     Profile("quick", epochs=100, seeds=2, eval_episodes=10, env_steps=200_000,
