@@ -36,12 +36,18 @@ ACTING = ("deterministic", "stochastic", "profile")
 _COMPUTE = ("wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps", "eval_env_steps")
 
 
-def profile_acting(profile: str) -> str:
-    """The protocol a profile's records are reported under by default (``Profile.report_acting``;
-    deterministic for a profile this code no longer defines)."""
+def profile_acting(profile: str, task: str) -> str:
+    """The protocol a profile's records of ``task`` are reported under by default
+    (``Profile.report_acting`` / ``report_acting_discrete``); deterministic for a profile or
+    task this code no longer defines."""
+    from bench.data.tasks import TASKS
     from bench.harness.suites import PROFILES
 
-    return PROFILES.spec(profile).report_acting if profile in PROFILES else "deterministic"
+    if profile not in PROFILES or task not in TASKS:
+        return "deterministic"
+    spec = PROFILES.spec(profile)
+    discrete = hasattr(TASKS.spec(task).spaces()[1], "n")
+    return spec.report_acting_discrete if discrete else spec.report_acting
 
 
 def records_frame(records: Iterable[ResultRecord], acting: str = "profile"
@@ -56,7 +62,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "profile"
     """
     rows = []
     for r in records:
-        used = profile_acting(r.profile) if acting == "profile" else acting
+        used = profile_acting(r.profile, r.task) if acting == "profile" else acting
         err = r.error or {}
         message = str(err.get("message", "") or "").strip()
         ds = r.dataset or {}

@@ -112,10 +112,13 @@ def _acting_note(cells: pd.DataFrame, acting: str) -> str:
                            "same episodes)"}
     if acting != "profile":
         return f"scores: {words[acting]}"
-    used = cells.groupby("profile")["acting"].first()
-    parts = [f"{prof} profile: {words[a]}" for prof, a in used.items()]
-    return ("scores: " + "; ".join(parts) + " (each profile's default; `bench report --acting "
-            "deterministic|stochastic` shows the other)")
+    parts = []
+    for (prof, used), group in cells.groupby(["profile", "acting"]):
+        tasks = ", ".join(sorted(set(group["task"])))
+        parts.append(f"{prof} profile, {tasks}: {words[used]}")
+    return ("scores: " + "; ".join(parts) + " (the profiles' defaults, see "
+            "`Profile.report_acting`; `bench report --acting deterministic|stochastic` shows "
+            "one protocol for all)")
 
 
 def suite_tables(report: Report, suite: str) -> list[tables.Table]:

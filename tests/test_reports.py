@@ -399,10 +399,11 @@ def test_records_of_another_config_under_one_label_are_left_out(tmp_path) -> Non
 
 
 def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> None:
-    """By default paper-profile records show the sampled-action score and reduced budgets the
-    mean-action one; --acting picks one protocol for all."""
+    """By default paper-profile records show the sampled-action score, reduced budgets the
+    mean-action one for continuous actions and the sampled one for discrete; --acting picks one
+    protocol for all."""
     records = tmp_path / "records"
-    for profile, task in (("paper", "Hopper-v4"), ("quick", "Ant-v4")):
+    for profile, task in (("paper", "Hopper-v4"), ("quick", "Ant-v4"), ("quick", "CartPole-v1")):
         rec = make_record(suite="fig2", label="BCND", method="bcnd", task=task, seed=0,
                           score=0.9)
         rec = dataclasses.replace(rec, profile=profile,
@@ -414,8 +415,9 @@ def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> Non
     assert by_task.loc["Hopper-v4", "acting"] == "stochastic"
     assert by_task.loc["Ant-v4", "score"] == pytest.approx(0.9)
     assert by_task.loc["Ant-v4", "acting"] == "deterministic"
-    assert "paper profile: stochastic acting" in report.notes[0]
-    assert "quick profile: deterministic acting" in report.notes[0]
+    assert by_task.loc["CartPole-v1", "acting"] == "stochastic"  # an argmax measures no method
+    assert "paper profile, Hopper-v4: stochastic acting" in report.notes[0]
+    assert "quick profile, Ant-v4: deterministic acting" in report.notes[0]
     for acting, want in (("deterministic", 0.9), ("stochastic", 0.2)):
         cells = build_report(tmp_path, reps=REPS, acting=acting).cells
-        assert cells["score"].tolist() == pytest.approx([want, want])
+        assert cells["score"].tolist() == pytest.approx([want] * 3)

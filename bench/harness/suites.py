@@ -31,13 +31,17 @@ class Profile:
         offline_steps: gradient steps of offline-RL references (d3rlpy's MuJoCo
             reproductions use 500,000).
         max_pairs: cap on N (smoke runs only), None for no cap.
-        report_acting: the score reports show by default for this profile's records (every
-            record holds both): ``"stochastic"`` (actions sampled from the learned policy) at
-            the paper's budget, where that protocol reproduces the paper's Ant row and its
-            discrete-task claim and is how the paper's own normalisation reference, its expert,
-            was evaluated; ``"deterministic"`` (mean action / argmax) at reduced budgets, which
-            end before a Gaussian member's log-std narrows from its start, so sampled scores
-            there measure the budget (README, "Interpretations").
+        report_acting: the score reports show by default for this profile's records of
+            continuous-action tasks (every record holds both): ``"stochastic"`` (actions
+            sampled from the learned policy) at the paper's budget, where that protocol
+            reproduces the paper's Ant row and is how the paper's own normalisation
+            reference, its expert, was evaluated; ``"deterministic"`` (the mean action) at
+            reduced budgets, which end before a Gaussian member's log-std narrows from its
+            start, so sampled scores there measure the budget (README, "Interpretations").
+        report_acting_discrete: the same for discrete-action tasks: ``"stochastic"`` at every
+            budget, since the argmax of a policy cloned from uniformly corrupted data is
+            the expert's action whatever the method (every method scores 0.96-1.02 by it),
+            while sampling measures the learned distribution, as the paper's Figure 3 does.
     """
 
     name: str
@@ -49,6 +53,7 @@ class Profile:
     max_pairs: int | None = None
     description: str = ""
     report_acting: str = "deterministic"
+    report_acting_discrete: str = "stochastic"
 
 
 PROFILES: Registry[Profile] = Registry("profile")
