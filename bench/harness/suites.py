@@ -34,8 +34,9 @@ class Profile:
         report_acting: the score reports show by default for this profile's records of
             continuous-action tasks (every record holds both): ``"stochastic"`` (actions
             sampled from the learned policy) at the paper's budget, where that protocol
-            reproduces the paper's Ant row and is how the paper's own normalisation
-            reference, its expert, was evaluated; ``"deterministic"`` (the mean action) at
+            comes closer to the paper's Table 2 (mean distance 0.251 against 0.305; on Ant
+            0.381 against 0.711) and is how the paper's own normalisation reference, its
+            expert, was evaluated; ``"deterministic"`` (the mean action) at
             reduced budgets, which end before a Gaussian member's log-std narrows from its
             start, so sampled scores there measure the budget (README, "Interpretations").
         report_acting_discrete: the same for discrete-action tasks: ``"stochastic"`` at every
