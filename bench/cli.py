@@ -183,16 +183,20 @@ def write_suite_report(results) -> None:
     """The Markdown report of a results folder, stale records left out (after a run)."""
     import reports
     from bench.harness.definition import stale_in_folder
+    from bench.harness.suites import report_acting
 
-    path = reports.write_report(results, formats=("md",), stale=stale_in_folder(results))
+    path = reports.write_report(results, formats=("md",), stale=stale_in_folder(results),
+                                acting_of=report_acting)
     print(f"report: {path}")
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
     from bench.harness.definition import stale_in_folder
+    from bench.harness.suites import report_acting
     from reports import cli as report_cli
 
     args.stale = stale_in_folder(report_cli.resolve_results(args.results))
+    args.acting_of = report_acting
     report_cli.main(args)
 
 

@@ -15,7 +15,7 @@ Conventions (stated in every report):
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -36,33 +36,22 @@ ACTING = ("deterministic", "stochastic", "profile")
 _COMPUTE = ("wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps", "eval_env_steps")
 
 
-def profile_acting(profile: str, task: str) -> str:
-    """The protocol a profile's records of ``task`` are reported under by default
-    (``Profile.report_acting`` / ``report_acting_discrete``); deterministic for a profile or
-    task this code no longer defines."""
-    from bench.data.tasks import TASKS
-    from bench.harness.suites import PROFILES
-
-    if profile not in PROFILES or task not in TASKS:
-        return "deterministic"
-    spec = PROFILES.spec(profile)
-    discrete = hasattr(TASKS.spec(task).spaces()[1], "n")
-    return spec.report_acting_discrete if discrete else spec.report_acting
-
-
-def records_frame(records: Iterable[ResultRecord], acting: str = "profile"
-                  ) -> pd.DataFrame:
+def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
+                  acting_of: Callable[[str, str], str] | None = None) -> pd.DataFrame:
     """One row per record (ok and failed) with its coordinates, score, compute and error.
 
     ``eps`` is NaN for pooled (Table 1) data; ``score`` is NaN for failed cells.  ``score``
     is the deterministic-acting score, with ``acting="stochastic"`` the sampled-action one
-    (NaN for records made before both were recorded), and with ``"profile"`` the one the
-    record's profile names (column ``acting``); both are also columns of their own, beside the
-    mean x distance per episode (locomotion tasks).
+    (NaN for records made before both were recorded), and with ``"profile"`` the one
+    ``acting_of(profile, task)`` names (the harness's ``report_acting``; deterministic when
+    none is given); the protocol used is column ``acting``, both scores are columns of their
+    own, beside the mean x distance per episode (locomotion tasks).
     """
     rows = []
     for r in records:
-        used = profile_acting(r.profile, r.task) if acting == "profile" else acting
+        used = acting
+        if acting == "profile":
+            used = acting_of(r.profile, r.task) if acting_of else "deterministic"
         err = r.error or {}
         message = str(err.get("message", "") or "").strip()
         ds = r.dataset or {}

@@ -47,7 +47,8 @@ def main(args: argparse.Namespace) -> Path:
     """Run ``bench report`` for parsed ``args`` (.results, .format, .out, .no_figures).
 
     Optional: ``.stale`` ({cell id: reason}, computed by the caller from today's cell
-    definitions), ``.include_stale`` and ``.acting`` (see :func:`reports.report.build_report`).
+    definitions), ``.include_stale``, ``.acting`` and ``.acting_of`` (see
+    :func:`reports.report.build_report`).
 
     An optional ``.reps`` sets the bootstrap replications of the IQM intervals (default 2000).
 
@@ -61,6 +62,7 @@ def main(args: argparse.Namespace) -> Path:
                         reps=int(getattr(args, "reps", None) or 2000),
                         stale=getattr(args, "stale", None),
                         include_stale=bool(getattr(args, "include_stale", False)),
-                        acting=getattr(args, "acting", None) or "profile")
+                        acting=getattr(args, "acting", None) or "profile",
+                        acting_of=getattr(args, "acting_of", None))
     print(path)
     return path

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,14 +52,16 @@ class Report:
 
 def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
                  stale: dict[str, str] | None = None, include_stale: bool = False,
-                 acting: str = "profile") -> Report:
+                 acting: str = "profile",
+                 acting_of: Callable[[str, str], str] | None = None) -> Report:
     """Read ``results_dir``'s records and aggregate them (no files written).
 
     ``stale`` maps the cell ids of stale records (see :mod:`bench.harness.definition`) to the
     reason; they are left out of every table unless ``include_stale``.  ``acting`` picks the score
     shown: ``deterministic`` (the record's score), ``stochastic`` (sampled actions on the
-    same episodes) or ``profile`` (each record's profile's ``report_acting``: sampled at the
-    paper's budget, deterministic at reduced ones).
+    same episodes) or ``profile``: per record, ``acting_of(profile, task)``
+    (:func:`bench.harness.suites.report_acting`, passed by the ``bench`` commands; every
+    record deterministic when it is None).
 
     Raises :class:`bench.harness.records.RecordError` for a missing folder or a damaged record and
     :class:`ReportError` when there is nothing finished to report.
@@ -72,7 +74,7 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
     if acting not in agg_mod.ACTING:
         raise ReportError(f"unknown acting protocol {acting!r}; use one of "
                           f"{', '.join(agg_mod.ACTING)}")
-    cells = agg_mod.records_frame(records, acting=acting)
+    cells = agg_mod.records_frame(records, acting=acting, acting_of=acting_of)
     notes = [_acting_note(cells, acting)]
     stale = stale or {}
     if stale:
@@ -211,7 +213,8 @@ def _formats(formats: Sequence[str] | str) -> list[str]:
 def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: bool = True,
                  out_dir: Path | None = None, reps: int = 2000, seed: int = 0,
                  stale: dict[str, str] | None = None, include_stale: bool = False,
-                 acting: str = "profile") -> Path:
+                 acting: str = "profile",
+                 acting_of: Callable[[str, str], str] | None = None) -> Path:
     """Write the report of ``results_dir`` and return the path of the main report file.
 
     Args:
@@ -222,14 +225,15 @@ def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: b
         figures: draw the figures (``figures/<suite>_<kind>.png`` and ``.pdf``).
         out_dir: where to write (default ``results_dir/report``).
         reps, seed: bootstrap replications and seed of the IQM confidence intervals.
-        stale, include_stale, acting: see :func:`build_report`.
+        stale, include_stale, acting, acting_of: see :func:`build_report`.
 
     Every file is written through a temporary file and a rename.
     """
     names = _formats(formats)
     results_dir = Path(results_dir)
     report = build_report(results_dir, reps=reps, seed=seed, stale=stale,
-                          include_stale=include_stale, acting=acting)
+                          include_stale=include_stale, acting=acting,
+                          acting_of=acting_of)
     out_dir = Path(out_dir) if out_dir is not None else results_dir / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
     figs: dict[str, list[FigureFile]] = {}

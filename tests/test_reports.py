@@ -399,9 +399,10 @@ def test_records_of_another_config_under_one_label_are_left_out(tmp_path) -> Non
 
 
 def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> None:
-    """By default paper-profile records show the sampled-action score, reduced budgets the
-    mean-action one for continuous actions and the sampled one for discrete; --acting picks one
-    protocol for all."""
+    """With the harness's defaults paper-profile records show the sampled-action score, reduced
+    budgets the mean-action one for continuous actions and the sampled one for discrete;
+    --acting picks one protocol for all; without the harness's resolver, reports act
+    deterministically."""
     records = tmp_path / "records"
     for profile, task in (("paper", "Hopper-v4"), ("quick", "Ant-v4"), ("quick", "CartPole-v1")):
         rec = make_record(suite="fig2", label="BCND", method="bcnd", task=task, seed=0,
@@ -409,7 +410,10 @@ def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> Non
         rec = dataclasses.replace(rec, profile=profile,
                                   stochastic={"returns": [20.0, 20.0], "normalized": [0.2, 0.2]})
         write_record(rec, records)
-    report = build_report(tmp_path, reps=REPS)
+    from bench.harness.suites import report_acting
+
+    assert set(build_report(tmp_path, reps=REPS).cells["acting"]) == {"deterministic"}
+    report = build_report(tmp_path, reps=REPS, acting_of=report_acting)
     by_task = report.cells.set_index("task")
     assert by_task.loc["Hopper-v4", "score"] == pytest.approx(0.2)
     assert by_task.loc["Hopper-v4", "acting"] == "stochastic"
@@ -419,5 +423,19 @@ def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> Non
     assert "paper profile, Hopper-v4: stochastic acting" in report.notes[0]
     assert "quick profile, Ant-v4: deterministic acting" in report.notes[0]
     for acting, want in (("deterministic", 0.9), ("stochastic", 0.2)):
-        cells = build_report(tmp_path, reps=REPS, acting=acting).cells
+        cells = build_report(tmp_path, reps=REPS, acting=acting, acting_of=report_acting).cells
         assert cells["score"].tolist() == pytest.approx([want] * 3)
+
+
+def test_bench_report_passes_the_profiles_defaults(tmp_path) -> None:
+    from bench.cli import main as bench_main
+
+    rec = dataclasses.replace(
+        make_record(suite="fig2", label="BCND", method="bcnd", task="Hopper-v4", seed=0,
+                    score=0.9),
+        profile="paper", stochastic={"returns": [20.0, 20.0], "normalized": [0.2, 0.2]})
+    write_record(rec, tmp_path / "records")
+    assert bench_main(["report", str(tmp_path), "--no-figures", "--include-stale"]) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "paper profile, Hopper-v4: stochastic acting" in text
+    assert "0.200" in text

@@ -74,6 +74,19 @@ for _p in [
     PROFILES.register(_p.name, _p)
 
 
+def report_acting(profile: str, task: str) -> str:
+    """The protocol reports show by default for ``profile``'s records of ``task``
+    (:attr:`Profile.report_acting` or ``report_acting_discrete`` by the task's action space);
+    deterministic for a profile or task this code no longer defines."""
+    from bench.data.tasks import TASKS
+
+    if profile not in PROFILES or task not in TASKS:
+        return "deterministic"
+    spec = PROFILES.spec(profile)
+    discrete = hasattr(TASKS.spec(task).spaces()[1], "n")
+    return spec.report_acting_discrete if discrete else spec.report_acting
+
+
 @dataclass(frozen=True)
 class Variant:
     """A method as a suite row: registered name, display label, config overrides."""
