@@ -334,38 +334,3 @@ def test_pair_budget_rollout_does_not_depend_on_vector_width(budget):
             np.testing.assert_array_equal(np.asarray(a.actions), np.asarray(b.actions))
             np.testing.assert_array_equal(np.asarray(a.observations), np.asarray(b.observations))
             assert a.truncations == b.truncations and a.terminations == b.terminations
-
-
-@pytest.mark.parametrize("name", ["Hopper-v4", "LunarLander-v2"])
-def test_reused_envs_replay_the_episodes_of_fresh_ones(name):
-    """Rollouts reuse the process's envs; an env left mid-episode by an earlier rollout (here a
-    pair budget that cuts and abandons episodes) must still give exactly a fresh env's episodes."""
-    from bench.data import rollout as R
-    from bench.data.evaluation import evaluate, random_act
-
-    task = get_task(name)
-    act = random_act(task.spaces()[1])
-    R.close_pooled_envs()
-    fresh = evaluate(task, act, 6, n_envs=3)
-    pooled = list(R._POOL[task.env_id])
-    assert len(pooled) == 3
-    R.rollout(task, lambda o, r: (act(o, r), np.zeros(len(r), bool)), base_seed=7, stream=0,
-              pair_budget=25, n_envs=3)
-    reused = evaluate(task, act, 6, n_envs=3)
-    assert all(any(e is p for p in pooled) for e in R._POOL[task.env_id])
-    assert reused.returns == fresh.returns and reused.lengths == fresh.lengths
-    assert reused.x_distances == fresh.x_distances
-
-
-def test_envs_of_a_failed_rollout_are_closed_not_reused():
-    from bench.data import rollout as R
-
-    task = get_task("CartPole-v1")
-    R.close_pooled_envs()
-
-    def broken(obs, rngs):
-        raise RuntimeError("policy failed")
-
-    with pytest.raises(RuntimeError):
-        R.rollout(task, broken, base_seed=0, stream=1, n_episodes=2, n_envs=2)
-    assert R._POOL[task.env_id] == []

@@ -15,10 +15,6 @@ import numpy as np
 
 from bench.data.tasks import Task
 
-#: environments kept per task between the rollouts of one process (see ``_borrow_envs``)
-POOL_PER_TASK = 32
-_POOL: dict[str, list] = {}
-
 # (observations of the active episodes, their generators) -> (actions, noise flags)
 StepFn = Callable[[np.ndarray, list[np.random.Generator]], tuple[np.ndarray, np.ndarray]]
 
@@ -82,8 +78,7 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
     """
     if (n_episodes is None) == (pair_budget is None):
         raise ValueError("give exactly one of n_episodes and pair_budget")
-    envs = _borrow_envs(task, n_envs)
-    intact = False
+    envs = [task.make_env() for _ in range(n_envs)]
     slots: list[tuple[Episode, np.random.Generator, np.ndarray] | None] = [None] * n_envs
     episodes: list[Episode] = []
     next_index = 0
@@ -158,44 +153,12 @@ def rollout(task: Task, step_fn: StepFn, *, base_seed: int, stream: int,
                         first_open += 1
                 else:
                     slots[i] = (ep, rng, obs)
-        intact = True
     finally:
-        _return_envs(task, envs, reusable=intact)
+        for env in envs:
+            env.close()
     if pair_budget is not None:
         episodes = _trim_to_budget(episodes, pair_budget)
     return episodes
-
-
-def _borrow_envs(task: Task, n: int) -> list:
-    """``n`` environments of ``task``, reused from earlier rollouts of this process where any
-    are free.
-
-    A suite evaluates each cell twice (both acting protocols) and its cells share tasks, and
-    building a MuJoCo env parses its XML (16 per evaluation: about 4% of a Hopper expert's
-    evaluation).  Reuse cannot change an episode: each one starts with ``reset(seed=...)``,
-    which reseeds the env and restores its whole simulator state.
-    """
-    free = _POOL.setdefault(task.env_id, [])
-    envs = [free.pop() for _ in range(min(n, len(free)))]
-    return envs + [task.make_env() for _ in range(n - len(envs))]
-
-
-def _return_envs(task: Task, envs: list, *, reusable: bool) -> None:
-    """Keep the envs for the next rollout, or close them if a step or the policy raised."""
-    free = _POOL.setdefault(task.env_id, [])
-    for env in envs:
-        if reusable and len(free) < POOL_PER_TASK:
-            free.append(env)
-        else:
-            env.close()
-
-
-def close_pooled_envs() -> None:
-    """Close every environment kept for reuse (tests; long-lived processes that are done)."""
-    for envs in _POOL.values():
-        for env in envs:
-            env.close()
-    _POOL.clear()
 
 
 class _PrefixSums:

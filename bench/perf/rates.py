@@ -50,23 +50,19 @@ def run_eval(task: str = "Hopper-v4", episodes: int = 32, n_envs: int = 16) -> d
     """Seeded evaluation vs the raw step rate: the expert, and a K=5 BCND ensemble.
 
     The ensemble is the policy type suites evaluate; it is fitted for 30 epochs on the
-    expert's own clean demonstrations (its speed, not its score, is measured).  The expert is
-    evaluated twice: first with envs built for it (a process's first evaluation of the task),
-    then reusing them (every later one); the closing line gives the second and the ensemble's.
+    expert's own clean demonstrations (its speed, not its score, is measured).
     """
     import numpy as np
 
     from bcnd import BCND, BCNDConfig
     from bench.data.evaluation import evaluate, policy_act
     from bench.data.experts import load_expert
-    from bench.data.rollout import close_pooled_envs, rollout
+    from bench.data.rollout import rollout
 
     t = get_task(task)
     expert = load_expert(t)
     raw = raw_step_rate(t, steps=10_000)
-    close_pooled_envs()
-    cold = evaluate(t, expert.sample, episodes, n_envs=n_envs)  # builds the envs
-    res = evaluate(t, expert.sample, episodes, n_envs=n_envs)  # reuses them, as later cells do
+    res = evaluate(t, expert.sample, episodes, n_envs=n_envs)
     demos = rollout(t, lambda o, r: (expert.sample(o, r), np.zeros(len(r), bool)),
                     base_seed=99, stream=0, pair_budget=5_000, n_envs=n_envs)
     obs = np.concatenate([np.asarray(e.observations[:-1]) for e in demos])
@@ -76,16 +72,13 @@ def run_eval(task: str = "Hopper-v4", episodes: int = 32, n_envs: int = 16) -> d
     ens = evaluate(t, policy_act(policy), episodes, n_envs=n_envs)
     out = {"task": task, "raw_steps_per_s": round(raw),
            "expert_eval_steps_per_s": round(res.steps_per_second),
-           "expert_eval_cold_steps_per_s": round(cold.steps_per_second),
            "ensemble_eval_steps_per_s": round(ens.steps_per_second)}
-    for name, r in (("expert (numpy MLP), envs built", cold), ("expert (numpy MLP)", res),
-                    ("BCND K=5 ensemble", ens)):
+    for name, r in (("expert (numpy MLP)", res), ("BCND K=5 ensemble", ens)):
         print(f"{task}: raw env {raw:,.0f} steps/s | evaluation of the {name} "
               f"{r.steps_per_second:,.0f} steps/s ({episodes} episodes of mean length "
-              f"{np.mean(r.lengths):.0f}, {n_envs} envs, one batched policy call per step) | "
-              f"ratio {r.steps_per_second / raw:.2f}")
-    # the last line, for scripts: envs reused from an earlier evaluation, as a suite's cells
-    # after its first one see them
+              f"{np.mean(r.lengths):.0f}, {n_envs} envs, one batched policy call per step, "
+              f"env creation included) | ratio {r.steps_per_second / raw:.2f}")
+    # the last line, for scripts
     print(f"eval ratio to raw: expert {res.steps_per_second / raw:.3f}, "
           f"ensemble {ens.steps_per_second / raw:.3f}")
     return out
