@@ -281,7 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
                     choices=["profile", "deterministic", "stochastic"],
                     help="which score to tabulate: mean actions, actions sampled from the "
                          "learned policy on the same episodes, or (default) each record's "
-                         "profile's choice (paper: sampled; quick, smoke: mean actions)")
+                         "profile's choice (paper: sampled; quick, smoke: mean actions on "
+                         "continuous tasks, sampled on discrete ones)")
     rp.set_defaults(func=_cmd_report)
     return p
 
