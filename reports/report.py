@@ -123,17 +123,28 @@ def _acting_note(cells: pd.DataFrame, acting: str) -> str:
             "one protocol for all)")
 
 
-def suite_tables(report: Report, suite: str) -> list[tables.Table]:
-    """The tables of one suite, in report order (main, references, info, IQM, compute, failed)."""
+def head_tables(report: Report, suite: str) -> list[tables.Table]:
+    """The tables shown before a suite's figures: main, figure panels, acting, references, info."""
     out = [tables.main_table(report.agg, suite),
+           *tables.panel_tables(report.agg, suite),
            tables.acting_table(report.agg, suite),
            tables.references_table(report.agg, suite),
-           tables.information_table(report.agg, suite),
-           tables.iqm_grid(report.iqm, suite),
+           tables.information_table(report.agg, suite)]
+    return [t for t in out if t is not None]
+
+
+def tail_tables(report: Report, suite: str) -> list[tables.Table]:
+    """The tables shown after a suite's figures: IQM, improvement, compute, failed cells."""
+    out = [tables.iqm_grid(report.iqm, suite),
            tables.improvement_grid(report.poi, suite),
            tables.compute_grid(report.compute, suite),
            tables.failed_grid(report.failed, suite)]
     return [t for t in out if t is not None]
+
+
+def suite_tables(report: Report, suite: str) -> list[tables.Table]:
+    """The tables of one suite, in report order (:func:`head_tables`, :func:`tail_tables`)."""
+    return head_tables(report, suite) + tail_tables(report, suite)
 
 
 def _summary(report: Report) -> list[str]:
@@ -164,14 +175,13 @@ def render_markdown(report: Report, figures: dict[str, list[FigureFile]], out_di
              "Conventions:", "", *[f"- {c}" for c in CONVENTIONS], ""]
     for suite in report.suites:
         parts += [f"## Suite `{suite}`", ""]
-        tabs = suite_tables(report, suite)
-        for table in tabs[:4]:
+        for table in head_tables(report, suite):
             parts.append(table_to_markdown(table))
         for fig in figures.get(suite, []):
             parts += [f"### {fig.title}", "",
                       f"![{fig.title}]({_rel(fig.png, out_dir)})", "",
                       f"[PDF]({_rel(fig.pdf, out_dir)})", ""]
-        for table in tabs[4:]:
+        for table in tail_tables(report, suite):
             parts.append(table_to_markdown(table))
         if tables.failed_grid(report.failed, suite) is None:
             parts += ["No failed cells.", ""]

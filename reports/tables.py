@@ -240,6 +240,62 @@ def main_table(agg: pd.DataFrame, suite: str) -> Table:
     return settings_table(sub[sub["kind"] == "imitation"], suite, demonstrator=True)
 
 
+def panel_axis(agg: pd.DataFrame) -> str | None:
+    """The x axis of figure panels: ``eps`` when it varies, else ``n_pairs``, else None."""
+    for axis in ("eps", "n_pairs"):
+        if axis in varying_settings(agg):
+            return axis
+    return None
+
+
+def panel_tables(agg: pd.DataFrame, suite: str, digits: int = 2) -> list[Table]:
+    """The main table pivoted as the paper's figure panels: one table per remaining setting.
+
+    Columns = the panel axis (:func:`panel_axis`), rows = (task, label) with the noisy
+    demonstrator's own score first; one table per value of the other varying settings (e.g.
+    one per noise in Figure 2 A-C). Cells read "mean ± std" over seeds at ``digits`` decimals.
+    Empty for Table 1 / Table 2 and for suites with a single setting.
+    """
+    sub = agg[(agg["suite"] == suite) & (agg["kind"] == "imitation")]
+    axis = None if suite in ("table1", "table2") or sub.empty else panel_axis(sub)
+    if axis is None:
+        return []
+    groups = [c for c in varying_settings(sub) if c != axis]
+    labels = paper.label_order(set(sub["label"]), suite)
+    modal = _modal_n(sub)
+    out = []
+    for key, g in (sub.groupby(groups, dropna=False, sort=True) if groups else [((), sub)]):
+        key = key if isinstance(key, tuple) else (key,)
+        xs = sorted(g[axis].unique())
+        columns: list[object] = [fmt_setting(axis, x) for x in xs]
+        rows: dict[tuple[str, ...], dict[object, str]] = {}
+        for task in paper.task_order(set(g["task"]), suite):
+            t = g[g["task"] == task]
+            demo = t.dropna(subset=["demonstrator_mean"])
+            if len(demo):
+                rows[(task, DEMONSTRATOR)] = {
+                    fmt_setting(axis, x): fmt_num(d["demonstrator_mean"].mean(), digits)
+                    for x, d in demo.groupby(axis)}
+            for label in labels:
+                cells = t[t["label"] == label]
+                if cells.empty:
+                    continue
+                rows[(task, label)] = {}
+                for _, r in cells.iterrows():
+                    std = r["std"] if int(r["n"]) > 1 else float("nan")
+                    text = fmt_mean_std(r["mean"], std, digits)
+                    if int(r["n"]) != modal:
+                        text += f" (n={int(r['n'])})"
+                    rows[(task, label)][fmt_setting(axis, r[axis])] = text
+        where = ", ".join(f"{SETTING_NAMES[c]} = {fmt_setting(c, v)}"
+                          for c, v in zip(groups, key, strict=True))
+        title = f"Panel: score against {SETTING_NAMES[axis]}" + (f", {where}" if where else "")
+        notes = [f"{_seed_note(g)[:-1]}; {digits} decimals. {DEMONSTRATOR}: the noisy "
+                 "demonstrations' own normalised score, mean over datasets."]
+        out.append(Table(title, _frame(rows, ["task", "method"], columns), notes))
+    return out
+
+
 def acting_table(agg: pd.DataFrame, suite: str) -> Table | None:
     """Per setting and label: the score under both acting protocols and the x distance.
 

@@ -439,3 +439,42 @@ def test_bench_report_passes_the_profiles_defaults(tmp_path) -> None:
     text = (tmp_path / "report" / "report.md").read_text()
     assert "paper profile, Hopper-v4: stochastic acting" in text
     assert "0.200" in text
+
+
+def test_figure_panels_pivot_the_main_table(fig2_dir) -> None:
+    report = build_report(fig2_dir, reps=REPS)
+    (panel,) = tables.panel_tables(report.agg, "fig2")
+    assert panel.title == "Panel: score against eps"
+    assert list(panel.frame.columns) == ["0.1", "0.3"]
+    rows = list(panel.frame.index)
+    assert rows[:4] == [("Hopper-v4", tables.DEMONSTRATOR), ("Hopper-v4", "BC-Single"),
+                        ("Hopper-v4", "BC-Ensemble"), ("Hopper-v4", "BCND")]
+    assert ("Hopper-v4", "BC-Clean") not in rows  # references stay in their own table
+    assert panel.frame.loc[("Hopper-v4", "BCND"), "0.1"] == "0.50 ± 0.10"
+    assert panel.frame.loc[("Walker2d-v4", "BC-Single"), "0.3"] == "0.10 ± 0.10"
+    assert panel.frame.loc[("Hopper-v4", tables.DEMONSTRATOR), "0.3"] == "0.50"
+    text = (write_report(fig2_dir, formats=("md",), figures=False, reps=REPS)).read_text()
+    assert "### Panel: score against eps" in text
+
+
+def test_figure_panels_split_by_noise_and_fall_back_to_pairs(tmp_path) -> None:
+    for noise in ("uniform", "gaussian"):
+        for eps in (0.0, 0.2):
+            write_record(make_record(suite="fig2", label="BCND", task="Hopper-v4", seed=0,
+                                     eps=eps, noise=noise, score=0.4), tmp_path / "a")
+    for n_pairs in (5000, 10000, 50000):
+        for seed in (0, 1):
+            write_record(make_record(suite="fig2d", label="BC-Single", task="Ant-v4", seed=seed,
+                                     eps=0.3, n_pairs=n_pairs, score=n_pairs / 1e5),
+                         tmp_path / "b")
+    panels = tables.panel_tables(build_report(tmp_path / "a", reps=REPS).agg, "fig2")
+    assert [p.title for p in panels] == ["Panel: score against eps, noise = gaussian",
+                                         "Panel: score against eps, noise = uniform"]
+    assert panels[0].frame.loc[("Hopper-v4", "BCND"), "0.2"] == "0.40"  # one seed: no std
+    (pairs,) = tables.panel_tables(build_report(tmp_path / "b", reps=REPS).agg, "fig2d")
+    assert list(pairs.frame.columns) == ["5,000", "10,000", "50,000"]
+    assert pairs.frame.loc[("Ant-v4", "BC-Single"), "10,000"] == "0.10 ± 0.00"
+    single = tmp_path / "c"
+    write_record(make_record(suite="fig2", label="BCND", task="Hopper-v4", seed=0, score=0.4),
+                 single)
+    assert tables.panel_tables(build_report(single, reps=REPS).agg, "fig2") == []
