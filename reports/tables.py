@@ -85,9 +85,9 @@ def _modal_n(agg: pd.DataFrame) -> int:
     return int(agg["n"].mode().max()) if len(agg) else 0
 
 
-def _cell(row: pd.Series, modal_n: int) -> str:
+def _cell(row: pd.Series, modal_n: int, digits: int = 3) -> str:
     # One seed has no spread to report: show the mean alone.
-    text = fmt_mean_std(row["mean"], row["std"] if int(row["n"]) > 1 else float("nan"))
+    text = fmt_mean_std(row["mean"], row["std"] if int(row["n"]) > 1 else float("nan"), digits)
     return text if int(row["n"]) == modal_n else f"{text} (n={int(row['n'])})"
 
 
@@ -280,13 +280,8 @@ def panel_tables(agg: pd.DataFrame, suite: str, digits: int = 2) -> list[Table]:
                 cells = t[t["label"] == label]
                 if cells.empty:
                     continue
-                rows[(task, label)] = {}
-                for _, r in cells.iterrows():
-                    std = r["std"] if int(r["n"]) > 1 else float("nan")
-                    text = fmt_mean_std(r["mean"], std, digits)
-                    if int(r["n"]) != modal:
-                        text += f" (n={int(r['n'])})"
-                    rows[(task, label)][fmt_setting(axis, r[axis])] = text
+                rows[(task, label)] = {fmt_setting(axis, r[axis]): _cell(r, modal, digits)
+                                       for _, r in cells.iterrows()}
         where = ", ".join(f"{SETTING_NAMES[c]} = {fmt_setting(c, v)}"
                           for c, v in zip(groups, key, strict=True))
         title = f"Panel: score against {SETTING_NAMES[axis]}" + (f", {where}" if where else "")
