@@ -14,6 +14,7 @@ import numpy as np
 
 from bcnd import BCND, BCNDConfig
 from bcnd.networks import train_flops_per_sample
+from bench.harness import curves
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 
 #: for dry-run estimates only: matrix-product FLOP/s of whole paper-scale fits (fits batched 3
@@ -86,6 +87,12 @@ class BCFamily(Method):
         return flops / TRAIN_FLOPS_PER_S
 
     @classmethod
+    def curve_points(cls, profile: Any, cell: Any) -> int:
+        """One point per iteration when there are several (BCND), else none."""
+        n = cls.configure(profile, dict(cell.overrides)).n_iterations
+        return n if n > 1 else 0
+
+    @classmethod
     def estimate_basis(cls) -> str:
         return (f"{TRAIN_FLOPS_PER_S / 1e9:.0f} GFLOP/s of matrix products (published table2 "
                 "fit walls)")
@@ -107,7 +114,18 @@ class BCFamily(Method):
         """Fit several cells as one batched program, each on its own training pairs."""
         subsets = [self.training_pairs(d) for d in datas]
         trainer = BCND(self.config, action_space=datas[0].action_space)
-        policies = trainer.fit_many(subsets, seeds=[d.seed for d in datas])
+        n_iter = self.config.n_iterations
+
+        def score_iteration(it: int, current: list) -> None:
+            if n_iter == 1:  # one iteration: the curve would repeat the final score
+                return
+            # the curve of a BC-family fit: its ensemble after each of the M iterations
+            for g, policy in enumerate(current):
+                curves.checkpoint(lambda p=policy: p, it, n_iter, fit_index=g,
+                                  unit="iterations", final=it == n_iter)
+
+        policies = trainer.fit_many(subsets, seeds=[d.seed for d in datas],
+                                    on_policies=score_iteration)
         return [FitResult(p, grad_steps=p.total_member_grad_steps,
                           info={"training_pairs": int(len(obs)), "pairs": int(len(d.actions)),
                                 "iterations": [dataclasses.asdict(s) for s in p.training_stats]})

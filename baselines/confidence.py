@@ -86,6 +86,7 @@ from baselines._interaction import (
     pair_features,
     run_adversarial,
 )
+from bench.harness.access import LABELLED_FRACTION
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
 
 CLASSIFIER_STEPS_PAPER = 25_000  # the reference's iterations
@@ -211,7 +212,27 @@ def train_confidence_classifier(features: np.ndarray, conf: np.ndarray, labelled
 
 
 @dataclass(frozen=True)
-class IWILConfig(AdversarialConfig, LearnerChoice):
+class LabelledShare:
+    """How many confidence labels the harness reveals (2IWIL and IC-GAIL are semi-supervised).
+
+    Attributes:
+        labelled_fraction: share of pairs whose confidence label the method is given, drawn
+            at random per pair with the cell's seed (the references: about 20%). It must leave
+            both labelled and unlabelled pairs, so it lies strictly between 0 and 1.
+    """
+
+    labelled_fraction: float = LABELLED_FRACTION
+
+    def check_share(self) -> None:
+        if not isinstance(self.labelled_fraction, (int, float)) or not (
+                0.0 < self.labelled_fraction < 1.0):
+            raise ValueError(f"labelled_fraction must lie strictly between 0 and 1 (labelled "
+                             f"and unlabelled pairs are both needed), got "
+                             f"{self.labelled_fraction!r}; e.g. labelled_fraction = 0.5")
+
+
+@dataclass(frozen=True)
+class IWILConfig(AdversarialConfig, LearnerChoice, LabelledShare):
     """2IWIL: shared interaction/discriminator settings plus the confidence classifier's.
 
     Attributes:
@@ -238,6 +259,7 @@ class IWILConfig(AdversarialConfig, LearnerChoice):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.check_learner()
+        self.check_share()
         if self.classifier_loss not in ("per_pair", "reference"):
             raise ValueError(f"classifier_loss must be 'per_pair' or 'reference', got "
                              f"{self.classifier_loss!r}")
@@ -257,6 +279,7 @@ class TwoIWIL(InteractionMethod):
                    "weighting demonstrations by r / mean(r)")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = IWILConfig
+    added_config_fields: ClassVar[dict] = {"labelled_fraction": LABELLED_FRACTION}
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)}
     # dry-run rates (session 5, table1 paper records, Hopper, seed 0): 1M steps in 509 s with
@@ -304,7 +327,7 @@ class TwoIWIL(InteractionMethod):
 
 
 @dataclass(frozen=True)
-class ICGAILConfig(AdversarialConfig, LearnerChoice):
+class ICGAILConfig(AdversarialConfig, LearnerChoice, LabelledShare):
     """IC-GAIL: shared settings, the learner choice, and the lower bound of alpha.
 
     Attributes:
@@ -316,6 +339,7 @@ class ICGAILConfig(AdversarialConfig, LearnerChoice):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.check_learner()
+        self.check_share()
 
 
 @register_method
@@ -327,6 +351,7 @@ class ICGAIL(InteractionMethod):
                    "non-optimality-weighted labelled demos, alpha = max(mean r, 0.7)")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = ICGAILConfig
+    added_config_fields: ClassVar[dict] = {"labelled_fraction": LABELLED_FRACTION}
     # dry-run rates (session 5, table1 paper records, Hopper, seed 0): 1M steps in 437 s
     # with PPO, 298 s with TRPO (5,000-step rollouts, one critic pass)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_290, "trpo": 1 / 3_340}

@@ -52,6 +52,8 @@ from bcnd.validation import check_dataset
 from bcnd.weights import log_pair_weights, member_log_terms, weight_summary
 
 Callback = Callable[[IterationStats], None]
+#: called after each iteration with its 1-based index and the fits' current ensembles
+PolicyCallback = Callable[[int, list[EnsemblePolicy]], None]
 
 
 class BCND:
@@ -109,6 +111,7 @@ class BCND:
         seeds: Sequence[int] | None = None,
         action_space: spaces.Box | spaces.Discrete | None = None,
         callback: Callback | None = None,
+        on_policies: PolicyCallback | None = None,
     ) -> list[EnsemblePolicy]:
         """Train several independent fits as one batched program.
 
@@ -125,6 +128,10 @@ class BCND:
             seeds: one seed per dataset.
             action_space: overrides the constructor's action space.
             callback: called after each iteration once per fit, with ``fit_index`` set.
+            on_policies: called after each iteration with its index and one
+                :class:`EnsemblePolicy` per fit (copies of the members as they stand), e.g.
+                to score every iteration; it must not touch torch's global generator state
+                if the caller needs bit-identical fits (the fits' own draws never use it).
 
         Returns:
             One :class:`EnsemblePolicy` per dataset, in order.
@@ -157,7 +164,7 @@ class BCND:
         program = _BatchedProgram(cfg, spec, checked, seeds, device)
         flush = cfg.flush_denormals and device.type == "cpu"
         with torch.no_grad(), subnormals_flushed(flush):
-            return program.run(callback)
+            return program.run(callback, on_policies)
 
 
 def _resolve_device(name: str) -> torch.device:
@@ -278,7 +285,9 @@ class _BatchedProgram:
 
     # -- the outer loop -------------------------------------------------------------------------
 
-    def run(self, callback: Callback | None) -> list[EnsemblePolicy]:
+    def run(
+        self, callback: Callback | None, on_policies: PolicyCallback | None = None
+    ) -> list[EnsemblePolicy]:
         """Algorithm 1's outer loop for all fits; returns one policy per fit."""
         cfg = self.cfg
         history: list[list[IterationStats]] = [[] for _ in range(self.n_fits)]
@@ -312,6 +321,13 @@ class _BatchedProgram:
                 history[g].append(stats)
                 if callback is not None:
                     callback(stats)
+            if on_policies is not None:
+                on_policies(it + 1, self._policies(history))
+        return self._policies(history)
+
+    def _policies(self, history: list[list[IterationStats]]) -> list[EnsemblePolicy]:
+        """One policy per fit from the members' current parameters (copied)."""
+        cfg = self.cfg
         member_params = self.net.member_params()
         return [
             EnsemblePolicy(
@@ -319,7 +335,7 @@ class _BatchedProgram:
                 self.spec,
                 self.standardizers[g],
                 member_params[g * self.k : g * self.k + cfg.n_members].clone(),
-                history[g],
+                list(history[g]),
             )
             for g in range(self.n_fits)
         ]

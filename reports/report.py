@@ -13,7 +13,7 @@ import pandas as pd
 from bench.core.errors import BenchError
 from bench.harness.records import read_records
 from reports import aggregate as agg_mod
-from reports import tables
+from reports import learning, tables
 from reports.atomic import write_text
 from reports.figures import FigureFile, draw_figures
 from reports.latex import PREAMBLE, escape, table_to_latex
@@ -48,6 +48,7 @@ class Report:
     failed: pd.DataFrame
     suites: list[str]
     notes: list[str] = field(default_factory=list)
+    curves: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
 def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
@@ -101,7 +102,9 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
                           f"(`bench run --suite {first['suite']}`)")
     agg = agg_mod.aggregate(cells)
     suites = sorted(set(cells["suite"]))
-    return Report(results_dir=results_dir, cells=cells, agg=agg,
+    curves = learning.curves_frame(records, acting=acting, acting_of=acting_of)
+    curves = curves[curves["cell_id"].isin(set(ok["cell_id"]))].reset_index(drop=True)
+    return Report(curves=curves, results_dir=results_dir, cells=cells, agg=agg,
                   iqm=agg_mod.iqm_table(cells, reps=reps, seed=seed),
                   poi=agg_mod.improvement_table(cells, reps=reps, seed=seed),
                   compute=agg_mod.compute_table(cells), failed=agg_mod.failed_table(cells),
@@ -129,7 +132,8 @@ def head_tables(report: Report, suite: str) -> list[tables.Table]:
            *tables.panel_tables(report.agg, suite),
            tables.acting_table(report.agg, suite),
            tables.references_table(report.agg, suite),
-           tables.information_table(report.agg, suite)]
+           tables.information_table(report.agg, suite),
+           learning.curve_table(report.curves, suite)]
     return [t for t in out if t is not None]
 
 
@@ -253,6 +257,9 @@ def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: b
             profiles = agg_mod.performance_profiles(report.cells, suite, taus, reps=reps,
                                                     seed=seed)
             figs[suite] = draw_figures(report.agg, suite, out_dir / "figures", (profiles, taus))
+            curve_fig = learning.curve_figure(report.curves, suite, out_dir / "figures")
+            if curve_fig is not None:
+                figs[suite].append(curve_fig)
     written = []
     for name in names:
         path = out_dir / FILES[name]

@@ -48,3 +48,25 @@ def git_commit() -> str:
         return f"{sha}-dirty" if sha and dirty else sha
     except (OSError, subprocess.SubprocessError):
         return ""
+
+
+def machine() -> dict[str, str | int]:
+    """What a number may depend on beyond the code: CPU model, the instruction set torch's
+    kernels were dispatched for (``ATEN_CPU_CAPABILITY`` selects a lower one), torch's thread
+    count, and the platform. Floating-point reductions differ between kernels, so runs on two
+    kinds of machine agree only within their intervals (README, "Reproducibility")."""
+    import platform
+
+    import torch
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "torch_cpu_capability": str(torch.backends.cpu.get_cpu_capability()),
+            "torch_threads": int(torch.get_num_threads()),
+            "platform": f"{platform.system()}-{platform.machine()}"}

@@ -18,6 +18,12 @@ from bench.harness.methods import Info, MethodInput
 LABELLED_FRACTION = 0.2
 
 
+def labelled_fraction(method) -> float:
+    """The share of confidence labels to reveal to ``method``: its config's
+    ``labelled_fraction`` where it has one, else :data:`LABELLED_FRACTION`."""
+    return float(getattr(method.config, "labelled_fraction", LABELLED_FRACTION))
+
+
 def confidence_labels(ds: NoisyDataset, labelled_fraction: float,
                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """(confidence with NaN where unlabelled, labelled mask)."""

@@ -33,7 +33,7 @@ def cell_definition(cell: Cell, profile: Profile) -> dict[str, Any]:
     """The current definition of ``cell`` under ``profile`` (cheap: builds no data)."""
     from bench.data.evaluation import PROTOCOL
     from bench.data.tasks import get_task
-    from bench.harness.access import LABELLED_FRACTION
+    from bench.harness.access import labelled_fraction
     from bench.harness.jobs import dataset_id, make_method
     from bench.harness.methods import Info
 
@@ -42,7 +42,7 @@ def cell_definition(cell: Cell, profile: Profile) -> dict[str, Any]:
     if Info.ENV in method.needs:
         given["env_step_budget"] = int(profile.env_steps)
     if Info.CONFIDENCE in method.needs:
-        given["labelled_fraction"] = LABELLED_FRACTION
+        given["labelled_fraction"] = labelled_fraction(method)
     r_random, r_expert = get_task(cell.task).reference_returns()
     return _plain({
         "method": cell.method,

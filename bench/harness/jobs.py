@@ -16,12 +16,13 @@ from datetime import UTC, datetime
 import numpy as np
 
 from bench.core.errors import InputError, StaleRecordsError
-from bench.core.provenance import package_versions
+from bench.core.provenance import machine, package_versions
 from bench.data.datasets import DatasetSpec, NoisyDataset, build, load
 from bench.data.evaluation import EVAL_BASE_SEED, evaluate, policy_act
 from bench.data.experts import verified_expert_hash
 from bench.data.tasks import get_task
-from bench.harness.access import method_input
+from bench.harness.access import labelled_fraction, method_input
+from bench.harness.curves import CurveRecorder, recording
 from bench.harness.definition import cell_definition
 from bench.harness.methods import Method, get_method, import_plugins
 from bench.harness.records import ResultRecord
@@ -90,7 +91,8 @@ def _record(cell: Cell, job: Job, method: Method | None, status: str,
         label=cell.label, kind=getattr(method, "kind", "imitation"), task=cell.task,
         noise=cell.noise, eps=cell.eps, n_pairs=cell.n_pairs, seed=cell.seed, status=status,
         config=method.config.to_dict() if method is not None else dict(cell.overrides),
-        versions=package_versions(), git_commit=job.git_commit, plugins=list(job.plugins),
+        versions=package_versions(), machine=machine(), git_commit=job.git_commit,
+        plugins=list(job.plugins),
         created=datetime.now(UTC).isoformat(timespec="seconds"), **fields)
 
 
@@ -145,17 +147,22 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             definitions.append(definition)
             loaded.append(ds)
             inputs.append(method_input(ds, method.needs, seed=cell.seed,
+                                       labelled_fraction=labelled_fraction(method),
                                        env_step_budget=profile.env_steps))
     except Exception as exc:  # noqa: BLE001
         return [_failed(c, job, method, exc) for c in cells]
     start = time.perf_counter()
+    recorder = CurveRecorder(get_task(cells[0].task), episodes=min(
+        profile.curve_episodes, profile.eval_episodes), n_fits=len(cells))
     try:
-        fits = method.fit_many(inputs) if len(inputs) > 1 else [method.fit(inputs[0])]
+        with recording(recorder):
+            fits = method.fit_many(inputs) if len(inputs) > 1 else [method.fit(inputs[0])]
     except Exception as exc:  # noqa: BLE001
         return [_failed(c, job, method, exc, _demonstrator(d)) for c, d in zip(cells, loaded)]
-    fit_wall = (time.perf_counter() - start) / len(cells)
+    fit_wall = (time.perf_counter() - start - recorder.wall_s) / len(cells)
+    curve_wall = recorder.wall_s / len(cells)
     records = []
-    for cell, ds, fit, definition in zip(cells, loaded, fits, definitions):
+    for index, (cell, ds, fit, definition) in enumerate(zip(cells, loaded, fits, definitions)):
         task = get_task(cell.task)
         try:
             # both acting protocols on the same seeded episodes; the score is the first
@@ -176,8 +183,10 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
                             "lengths": list(sto.lengths), "x_distance": list(sto.x_distances)},
                 episodes=_episodes(task, ev),
                 fit_info=_jsonable(fit.info),
-                compute={"wall_s": round(fit_wall + eval_wall, 3),
+                curve=recorder.as_record(index),
+                compute={"wall_s": round(fit_wall + eval_wall + curve_wall, 3),
                          "fit_wall_s": round(fit_wall, 3), "eval_wall_s": round(eval_wall, 3),
+                         "curve_wall_s": round(curve_wall, 3),
                          "env_steps": int(fit.env_steps), "grad_steps": int(fit.grad_steps),
                          "eval_env_steps": ev.env_steps + sto.env_steps,
                          "batched_fits": len(cells),

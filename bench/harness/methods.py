@@ -178,6 +178,12 @@ class Method(ABC):
         return profile.env_steps / 800.0 if Info.ENV in cls.needs else 0.0
 
     @classmethod
+    def curve_points(cls, profile: Any, cell: Any) -> int:
+        """Learning-curve points a fit of ``cell`` scores (:mod:`bench.harness.curves`), for
+        cost estimates; 0 for a method that reports none."""
+        return 0
+
+    @classmethod
     def estimate_basis(cls) -> str:
         """Where :meth:`estimate_seconds`'s rates come from, in a few words (the dry run
         prints it); empty when there is nothing to say."""

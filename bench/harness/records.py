@@ -57,6 +57,11 @@ class ResultRecord:
             locomotion tasks, "x_distance": metres travelled along x), and the task's
             stand-still reference ("stand_still_return", "stand_still_normalized": the alive
             bonus alone over a full episode).
+        curve: the learning curve (:mod:`bench.harness.curves`): normalised scores of a few of
+            the evaluation's episodes under both acting protocols at regular points of the
+            method's budget ({} for records made before curves, or methods without stages).
+        machine: where the fit ran (:func:`bench.core.provenance.machine`: CPU model, torch's
+            CPU capability, thread count; {} for records made before it was kept).
     """
 
     cell_id: str
@@ -87,6 +92,8 @@ class ResultRecord:
     plugins: list[str] = field(default_factory=list)
     stochastic: dict[str, Any] = field(default_factory=dict)
     episodes: dict[str, Any] = field(default_factory=dict)
+    curve: dict[str, Any] = field(default_factory=dict)
+    machine: dict[str, Any] = field(default_factory=dict)
     schema: str = SCHEMA
 
     def __post_init__(self) -> None:

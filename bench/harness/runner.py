@@ -129,7 +129,8 @@ def group_jobs(cells: list[Cell], max_batch: int = MAX_BATCH) -> list[Job]:
 
 def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     """Rough one-core compute of the cells: each method estimates its own training time;
-    evaluation runs every episode twice (deterministic and sampled acting), each as long as
+    evaluation (learning-curve points included) runs every episode twice (deterministic and
+    sampled acting), each as long as
     the published records' episodes of the task (others: the time limit), at the task's rate
     in :data:`EVAL_STEPS_PER_S`; datasets the store
     lacks are built at :data:`BUILD_PAIRS_PER_S`."""
@@ -147,7 +148,9 @@ def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
     for c in cells:
         per_episode = EVAL_STEPS_PER_EPISODE.get(c.task) or (
             gym.spec(get_task(c.task).env_id).max_episode_steps or 1000)
-        steps = profile.eval_episodes * per_episode * 2
+        curve = (methods.spec(c.method).curve_points(profile, c) if c.method in methods else 0
+                 ) * min(profile.curve_episodes, profile.eval_episodes)
+        steps = (profile.eval_episodes + curve) * per_episode * 2
         eval_steps += steps
         eval_s += steps / EVAL_STEPS_PER_S.get(c.task, EVAL_STEPS_PER_S_OTHER)
     build_pairs, hashes = 0, {}

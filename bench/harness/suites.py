@@ -31,6 +31,9 @@ class Profile:
         offline_steps: gradient steps of offline-RL references (d3rlpy's MuJoCo
             reproductions use 500,000).
         max_pairs: cap on N (smoke runs only), None for no cap.
+        curve_episodes: evaluation episodes scored at each point of a learning curve
+            (:mod:`bench.harness.curves`; the first of the cell's own episodes, both acting
+            protocols). Curves change no score, so this is not part of a cell's definition.
         report_acting: the score reports show by default for this profile's records of
             continuous-action tasks (every record holds both): ``"stochastic"`` (actions
             sampled from the learned policy) at the paper's budget, where that protocol
@@ -52,6 +55,7 @@ class Profile:
     env_steps: int
     offline_steps: int
     max_pairs: int | None = None
+    curve_episodes: int = 5
     description: str = ""
     report_acting: str = "deterministic"
     report_acting_discrete: str = "stochastic"
@@ -64,12 +68,12 @@ for _p in [
             description="the paper's settings (500 epochs, 5 runs; 1M env steps, 500k "
                         "offline-RL steps)"),
     Profile("quick", epochs=100, seeds=2, eval_episodes=10, env_steps=200_000,
-            offline_steps=20_000,
+            offline_steps=20_000, curve_episodes=3,
             description="a fifth of the epochs, 2 seeds, 10 eval episodes, 200k env steps, "
                         "20k offline-RL steps"),
     Profile("smoke", epochs=2, seeds=1, eval_episodes=2, env_steps=2_048, offline_steps=200,
-            max_pairs=1_000, description="end-to-end plumbing check: minutes, numbers "
-                                          "meaningless"),
+            max_pairs=1_000, curve_episodes=1,
+            description="end-to-end plumbing check: minutes, numbers meaningless"),
 ]:
     PROFILES.register(_p.name, _p)
 
@@ -242,6 +246,20 @@ for _s in [
            Variant("gail", "GAIL", PAPER_GAIL), Variant("gail", "GAIL(imitation)"),
            Variant("dril", "DRIL", PAPER_DRIL), Variant("bcnd", "BCND")),
           ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,)),
+    Suite("sanity", "clean-demonstration checks: the interaction baselines on eps = 0 data "
+          "(N=50,000, the shipped expert) beside BC-Single and BCND, Hopper and HalfCheetah, "
+          "2 runs; a method well below clean BC has a defect or a budget problem",
+          (Variant("gail", "GAIL", PAPER_GAIL), Variant("gail", "GAIL(imitation)"),
+           Variant("dril", "DRIL", PAPER_DRIL), Variant("bc-single", "BC-Single"),
+           Variant("bcnd", "BCND")),
+          ("Hopper-v4", "HalfCheetah-v4"), eps=(0.0,), seeds=2),
+    Suite("sanity-confidence", "2IWIL and IC-GAIL (Table 1's settings) on Table 1's pooled "
+          "data with half the confidence labels revealed instead of a fifth: how much of their "
+          "Table 1 gap comes from how few confident pairs that data has, 2 runs",
+          (Variant("ic-gail", "IC-GAIL(labelled=0.5)",
+                   (*PAPER_WU_TRPO, ("labelled_fraction", 0.5))),
+           Variant("2iwil", "2IWIL(labelled=0.5)", (*PAPER_2IWIL, ("labelled_fraction", 0.5)))),
+          ("Hopper-v4", "HalfCheetah-v4"), eps=(None,), n_pairs=(10_000,), seeds=2),
     Suite("quickstart", "README main job: HalfCheetah, uniform noise, three eps, BC-Single / "
           "BC-Ensemble / BCND, N=20,000, quick profile",
           BC_FAMILY, ("HalfCheetah-v4",), eps=(0.1, 0.3, 0.5), n_pairs=(20_000,),
