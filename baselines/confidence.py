@@ -6,7 +6,7 @@ The paper (appendix A.3) follows section 5 of Wu et al. and their public code
 (kristery/Imitation-Learning-from-Imperfect-Demonstration); the facts used here come from it,
 the code does not.
 
-Discriminator convention (imitation's, see ``baselines/_interaction.py``): logit high =
+Discriminator convention (imitation's, see ``baselines/interaction/adversarial.py``): logit high =
 "real", label 1; the PPO reward is ``softplus(logit) = -log(1 - D)``.  The reference labels the
 agent 1 instead and rewards ``-log D_ref``: the same reward of a pair.
 
@@ -75,17 +75,14 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from baselines._interaction import (
-    AdversarialConfig,
+from baselines.interaction.adversarial import (
     DiscTerm,
-    InteractionMethod,
-    LearnerChoice,
-    demo_rows,
-    demo_transitions,
     make_weighted_gail_class,
-    pair_features,
     run_adversarial,
 )
+from baselines.interaction.config import AdversarialConfig, LearnerChoice
+from baselines.interaction.demos import demo_rows, demo_transitions, pair_features
+from baselines.interaction.method import InteractionMethod
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
 
 CLASSIFIER_STEPS_PAPER = 25_000  # the reference's iterations

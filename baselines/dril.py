@@ -45,11 +45,9 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 
-from baselines._interaction import (
-    InteractionConfig,
-    InteractionMethod,
-    run_ppo_on_reward,
-)
+from baselines.interaction.config import InteractionConfig
+from baselines.interaction.learners import run_ppo_on_reward
+from baselines.interaction.method import InteractionMethod
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
 from bench.harness.methods import FitResult, MethodInput, register_method
 

@@ -2,7 +2,7 @@
 
 imitation 1.0.1's ``GAIL`` with a ``BasicRewardNet`` discriminator on (s, a) and SB3 PPO as the
 generator; shared plumbing, PPO settings, the variable-horizon choice and the discriminator
-convention are in ``baselines/_interaction.py``.  Two suite rows (``table1``):
+convention are in ``baselines/interaction/``.  Two suite rows (``table1``):
 
 * ``GAIL``: as the paper ran it, the DRIL repository's GAIL (xkianteb/dril, which the paper's
   appendix A cites), expressed as options of imitation's trainer: reward
@@ -38,12 +38,10 @@ from typing import Any, ClassVar
 
 import torch
 
-from baselines._interaction import (
-    AdversarialConfig,
-    InteractionMethod,
-    demo_transitions,
-    run_adversarial,
-)
+from baselines.interaction.adversarial import run_adversarial
+from baselines.interaction.config import AdversarialConfig
+from baselines.interaction.demos import demo_transitions
+from baselines.interaction.method import InteractionMethod
 from bench.harness.methods import FitResult, MethodInput, register_method
 
 REWARDS = ("softplus", "logit")

@@ -40,11 +40,9 @@ import numpy as np
 import torch
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-from baselines._interaction import (
-    InteractionConfig,
-    InteractionMethod,
-    run_ppo_on_reward,
-)
+from baselines.interaction.config import InteractionConfig
+from baselines.interaction.learners import run_ppo_on_reward
+from baselines.interaction.method import InteractionMethod
 from bcnd.subnormals import subnormals_flushed
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
 

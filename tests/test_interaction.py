@@ -15,9 +15,18 @@ import numpy as np
 import pytest
 import torch
 
-from baselines import _interaction as ia
 from baselines.confidence import cu_risk, train_confidence_classifier
 from baselines.dril import DisagreementCost, DRILConfig, clipped_reward, fit_bootstrap_ensemble
+from baselines.interaction.adversarial import (
+    DiscTerm,
+    basic_reward_net,
+    disc_updates,
+    make_weighted_gail_class,
+)
+from baselines.interaction.config import AdversarialConfig, InteractionConfig, profile_overrides
+from baselines.interaction.envs import normalizer, reward_venv
+from baselines.interaction.learners import BudgetLinearDecay, make_ppo, schedule
+from baselines.interaction.policy import SB3PolicyAdapter
 from baselines.trex import TREXConfig, fit_reward_ensemble, pair_accuracy, sample_pairs
 from bench.data.tasks import get_task
 from bench.harness import runner
@@ -74,12 +83,12 @@ def test_table1_suite_names_registered_methods():
                                                    (1_000_000, 1, 2048), (1000, 2, 1024),
                                                    (3, 4, 2048)])
 def test_schedule_never_exceeds_budget(budget, n_envs, n_steps):
-    cfg = ia.InteractionConfig(env_steps=budget, n_envs=n_envs, ppo_n_steps=n_steps)
-    s = ia.schedule(cfg, budget)
+    cfg = InteractionConfig(env_steps=budget, n_envs=n_envs, ppo_n_steps=n_steps)
+    s = schedule(cfg, budget)
     assert 0 < s.env_steps <= budget
     assert budget - s.env_steps < s.rollout  # no whole rollout left unspent
     with pytest.raises(ValueError):
-        ia.schedule(cfg, 0)
+        schedule(cfg, 0)
 
 
 def test_fixed_horizon_refuses_early_termination():
@@ -87,10 +96,10 @@ def test_fixed_horizon_refuses_early_termination():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     for horizon in ("variable", "fixed"):
-        cfg = ia.InteractionConfig(horizon=horizon, normalize_obs=False)
+        cfg = InteractionConfig(horizon=horizon, normalize_obs=False)
         venv = DummyVecEnv([lambda: gym.make("CartPole-v1")])
         venv.seed(0)
-        env = ia.reward_venv(venv, lambda o, a, n, d: np.ones(len(o), np.float32), cfg)
+        env = reward_venv(venv, lambda o, a, n, d: np.ones(len(o), np.float32), cfg)
         env.reset()
 
         def run(env=env):
@@ -107,10 +116,10 @@ def test_fixed_horizon_refuses_early_termination():
 def test_the_learner_sees_the_learned_reward_never_the_environments():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    cfg = ia.InteractionConfig(normalize_obs=False, normalize_reward=False)
+    cfg = InteractionConfig(normalize_obs=False, normalize_reward=False)
     venv = DummyVecEnv([lambda: gym.make("Hopper-v4")] * 2)
     venv.seed(0)
-    env = ia.reward_venv(venv, lambda o, a, n, d: -7.0 - np.asarray(a).sum(1), cfg)
+    env = reward_venv(venv, lambda o, a, n, d: -7.0 - np.asarray(a).sum(1), cfg)
     env.reset()
     acts = np.full((2, 3), 0.25, np.float32)
     for _ in range(20):  # Hopper pays about +1 per step for staying alive: never -7.75
@@ -125,11 +134,11 @@ def test_the_learner_sees_the_learned_reward_never_the_environments():
 def _tiny_ppo(env_id: str, normalize: bool):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    cfg = ia.InteractionConfig(env_steps=256, ppo_n_steps=128, ppo_n_epochs=1,
+    cfg = InteractionConfig(env_steps=256, ppo_n_steps=128, ppo_n_epochs=1,
                                normalize_obs=normalize)
-    venv = ia.normalizer(DummyVecEnv([lambda: gym.make(env_id)]), cfg)
-    sched = ia.schedule(cfg, 256)
-    ppo = ia.make_ppo(cfg, venv, sched, seed=0)
+    venv = normalizer(DummyVecEnv([lambda: gym.make(env_id)]), cfg)
+    sched = schedule(cfg, 256)
+    ppo = make_ppo(cfg, venv, sched, seed=0)
     ppo.learn(256)
     return ppo
 
@@ -137,7 +146,7 @@ def _tiny_ppo(env_id: str, normalize: bool):
 def test_policy_adapter_box_normalisation_and_clipping():
     ppo = _tiny_ppo("Pendulum-v1", normalize=True)
     space = gym.make("Pendulum-v1").action_space
-    adapter = ia.SB3PolicyAdapter.from_model(ppo, space)
+    adapter = SB3PolicyAdapter.from_model(ppo, space)
     norm = ppo.get_env()
     assert adapter.obs_mean is not None
     obs = np.random.default_rng(0).normal(size=(32, 3)).astype(np.float32) * 3
@@ -157,7 +166,7 @@ def test_policy_adapter_box_normalisation_and_clipping():
 
 def test_policy_adapter_discrete_returns_int64():
     ppo = _tiny_ppo("CartPole-v1", normalize=False)
-    adapter = ia.SB3PolicyAdapter.from_model(ppo, gym.make("CartPole-v1").action_space)
+    adapter = SB3PolicyAdapter.from_model(ppo, gym.make("CartPole-v1").action_space)
     assert adapter.obs_mean is None
     obs = np.zeros((5, 4), np.float32)
     a = adapter.act(obs)
@@ -183,15 +192,15 @@ def _gail_parts(folder, term_fn=None):
     demo_acts = np.full((n, 1), 1.5, np.float32)
     demos = Transitions(obs=demo_obs, acts=demo_acts, infos=np.array([{}] * n),
                         next_obs=demo_obs, dones=np.zeros(n, bool))
-    cfg = ia.AdversarialConfig(env_steps=128, ppo_n_steps=128, demo_batch_size=128)
+    cfg = AdversarialConfig(env_steps=128, ppo_n_steps=128, demo_batch_size=128)
     venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")])
     space = venv.observation_space, venv.action_space
-    ppo = ia.make_ppo(cfg, venv, ia.schedule(cfg, 128), seed=0)
+    ppo = make_ppo(cfg, venv, schedule(cfg, 128), seed=0)
     data = argparse.Namespace(observation_space=space[0], action_space=space[1])
-    cls = GAIL if term_fn is None else ia.make_weighted_gail_class()
+    cls = GAIL if term_fn is None else make_weighted_gail_class()
     extra = {} if term_fn is None else {"term_fn": term_fn}
     trainer = cls(demonstrations=demos, demo_batch_size=128, venv=venv, gen_algo=ppo,
-                  reward_net=ia.basic_reward_net(cfg, data),
+                  reward_net=basic_reward_net(cfg, data),
                   disc_opt_kwargs={"lr": 1e-3},
                   custom_logger=imit_logger.configure(folder, format_strs=[]),
                   allow_variable_horizon=True, **extra)
@@ -236,7 +245,7 @@ def test_weighted_discriminators_reward_the_optimal_part(tmp_path):
         return _agent_samples(n, 0.0, 0.0, s)
 
     def as_term(d, real, coef=1.0, weights=None):
-        return ia.DiscTerm(d["obs"], d["acts"], d["next_obs"], d["dones"], real, coef, weights)
+        return DiscTerm(d["obs"], d["acts"], d["next_obs"], d["dones"], real, coef, weights)
 
     step = [0]
 
@@ -519,12 +528,12 @@ def test_disc_schedule_warms_up_then_settles():
 
     cfg = GAILConfig(disc_epochs=5, disc_warmup_rounds=10, disc_warmup_epochs=10,
                      demo_batch_size=128)
-    assert [ia.disc_updates(cfg, r, 2048, 128) for r in (0, 9, 10, 50)] == [160, 160, 80, 80]
-    assert ia.disc_updates(GAILConfig(), 3, 2048, 2048) == 1  # imitation's schedule
+    assert [disc_updates(cfg, r, 2048, 128) for r in (0, 9, 10, 50)] == [160, 160, 80, 80]
+    assert disc_updates(GAILConfig(), 3, 2048, 2048) == 1  # imitation's schedule
 
 
 def test_linear_lr_decay_follows_the_whole_budget():
-    decay = ia.BudgetLinearDecay(3e-4, 1000)
+    decay = BudgetLinearDecay(3e-4, 1000)
 
     class Model:  # SB3 reads the rate after each 250-step rollout was counted
         n_steps, n_envs, num_timesteps = 125, 2, 250
@@ -644,11 +653,11 @@ def test_table1_wu_rows_learn_with_trpo_as_the_reference(name, hopper_ds):
 
 
 def test_profiles_split_the_rollout_over_sixteen_envs():
-    paper = ia.profile_overrides(PROFILES.spec("paper"))
-    assert paper["n_envs"] * paper["ppo_n_steps"] == ia.InteractionConfig.ppo_n_steps
+    paper = profile_overrides(PROFILES.spec("paper"))
+    assert paper["n_envs"] * paper["ppo_n_steps"] == InteractionConfig.ppo_n_steps
     assert (paper["n_envs"], paper["ppo_n_steps"]) == (16, 128)
-    assert ia.profile_overrides(PROFILES.spec("smoke"))["n_envs"] == 2
-    cfg = ia.InteractionConfig()
+    assert profile_overrides(PROFILES.spec("smoke"))["n_envs"] == 2
+    cfg = InteractionConfig()
     assert (cfg.n_envs, cfg.ppo_n_steps) == (1, 2048)  # the references' loop stays the default
 
 

@@ -1,0 +1,182 @@
+"""The RL learners of the interaction methods: the env-step budget and its whole-rollout
+schedule, SB3 PPO and SB3-contrib TRPO built from a config (learning-rate decay included),
+gradient-step accounting, and PPO on a learned reward (DRIL, T-REX)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from baselines.interaction.config import InteractionConfig
+from baselines.interaction.envs import make_venv, reward_venv
+from baselines.interaction.policy import SB3PolicyAdapter
+from bench.data.sb3_parts import ACTIVATIONS
+from bench.harness.methods import FitResult, MethodInput
+
+
+def env_budget(cfg: InteractionConfig, data: MethodInput) -> int:
+    """The env steps this fit may use: the config's, capped by the harness's budget."""
+    budget = int(cfg.env_steps)
+    if data.env_step_budget > 0:
+        budget = min(budget, int(data.env_step_budget))
+    return budget
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """How a budget is spent: ``n_rounds`` PPO rollouts of ``n_steps`` x ``n_envs`` steps."""
+
+    n_envs: int
+    n_steps: int
+    n_rounds: int
+
+    @property
+    def rollout(self) -> int:
+        return self.n_envs * self.n_steps
+
+    @property
+    def env_steps(self) -> int:
+        return self.rollout * self.n_rounds
+
+
+def schedule(cfg: InteractionConfig, budget: int) -> Schedule:
+    """Whole rollouts within ``budget``; a budget below one rollout shrinks the rollout."""
+    n_envs = min(cfg.n_envs, max(budget, 1))
+    n_steps = min(cfg.ppo_n_steps, max(budget // n_envs, 1))
+    rounds = budget // (n_steps * n_envs)
+    if rounds < 1:
+        raise ValueError(f"an env-step budget of {budget} cannot pay for one PPO rollout")
+    return Schedule(n_envs, n_steps, rounds)
+
+
+class BudgetLinearDecay:
+    """A learning rate falling linearly from ``lr`` to 0 over ``budget`` env steps of ``model``.
+
+    SB3's own progress counter restarts at every ``learn`` call, and the GAIL family calls
+    ``learn`` once per rollout, so the decay reads the model's step count instead.
+    """
+
+    def __init__(self, lr: float, budget: int) -> None:
+        self.lr, self.budget, self.model = float(lr), max(int(budget), 1), None
+
+    def __call__(self, progress_remaining: float) -> float:
+        # SB3 sets the rate in train(), after the rollout's steps were counted: update j
+        # (from 0) must run at lr * (1 - j / n_updates), as the DRIL repository's does
+        model = self.model
+        done = 0 if model is None else max(0, model.num_timesteps - model.n_steps * model.n_envs)
+        return self.lr * max(0.0, 1.0 - done / self.budget)
+
+
+def minibatch(cfg: InteractionConfig, sched: Schedule) -> int:
+    """The learner's minibatch: ``ppo_batch_size``, at most one rollout."""
+    return min(cfg.ppo_batch_size, sched.rollout)
+
+
+def policy_kwargs(cfg: InteractionConfig) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` of the learner: separate actor and critic of ``ppo_net_arch``."""
+    arch = list(cfg.ppo_net_arch)
+    return dict(net_arch=dict(pi=arch, vf=arch), activation_fn=ACTIVATIONS[cfg.ppo_activation],
+                log_std_init=cfg.ppo_log_std_init)
+
+
+def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
+             cls: type[PPO] = PPO, **extra: Any) -> PPO:
+    """SB3 PPO with ``cfg``'s settings on ``venv`` (seeded: torch, numpy, action space, env)."""
+    lr: Any = cfg.ppo_learning_rate
+    if cfg.ppo_lr_schedule == "linear":
+        lr = BudgetLinearDecay(cfg.ppo_learning_rate, sched.env_steps)
+    model = cls(
+        "MlpPolicy", venv, n_steps=sched.n_steps,
+        batch_size=minibatch(cfg, sched), n_epochs=cfg.ppo_n_epochs,
+        learning_rate=lr, gamma=cfg.ppo_gamma,
+        gae_lambda=cfg.ppo_gae_lambda, clip_range=cfg.ppo_clip_range,
+        ent_coef=cfg.ppo_ent_coef, vf_coef=cfg.ppo_vf_coef, clip_range_vf=cfg.ppo_clip_range_vf,
+        max_grad_norm=cfg.ppo_max_grad_norm,
+        policy_kwargs=policy_kwargs(cfg), seed=seed, device="cpu", verbose=0, **extra)
+    if isinstance(lr, BudgetLinearDecay):
+        lr.model = model
+    return model
+
+
+def make_trpo(cfg: Any, venv: VecEnv, sched: Schedule, seed: int) -> Any:
+    """SB3-contrib TRPO with ``cfg``'s settings on ``venv`` (seeded like :func:`make_ppo`)."""
+    from sb3_contrib import TRPO
+
+    with warnings.catch_warnings():
+        # 5,000 / 167 leaves a short last minibatch, as the reference's 30 slices do
+        warnings.filterwarnings("ignore", message="You have specified a mini-batch size")
+        return TRPO(
+            "MlpPolicy", venv, n_steps=sched.n_steps, batch_size=minibatch(cfg, sched),
+            learning_rate=cfg.ppo_learning_rate, gamma=cfg.ppo_gamma,
+            gae_lambda=cfg.ppo_gae_lambda, target_kl=cfg.trpo_target_kl,
+            cg_damping=cfg.trpo_cg_damping, cg_max_steps=cfg.trpo_cg_max_steps,
+            line_search_shrinking_factor=cfg.trpo_line_search_shrinking_factor,
+            n_critic_updates=cfg.trpo_n_critic_updates, policy_kwargs=policy_kwargs(cfg),
+            seed=seed, device="cpu", verbose=0)
+
+
+def make_learner(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int) -> Any:
+    """PPO, or TRPO where the config chooses it (:class:`LearnerChoice`)."""
+    if getattr(cfg, "rl_algo", "ppo") == "trpo":
+        return make_trpo(cfg, venv, sched, seed)
+    return make_ppo(cfg, venv, sched, seed)
+
+
+def learner_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
+    """Optimiser steps of the learner: PPO's minibatch steps, or TRPO's one policy step plus
+    its critic's minibatch steps per rollout."""
+    if getattr(cfg, "rl_algo", "ppo") == "trpo":
+        per_epoch = math.ceil(sched.rollout / minibatch(cfg, sched))
+        return sched.n_rounds * (1 + cfg.trpo_n_critic_updates * per_epoch)
+    return ppo_grad_steps(cfg, sched)
+
+
+def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable, *,
+                      ppo_cls: type[PPO] = PPO,
+                      before_learn: Callable[[PPO, VecNormalize], dict] | None = None,
+                      after_learn: Callable[[PPO], tuple[int, dict]] | None = None
+                      ) -> FitResult:
+    """PPO on a learned reward within the env-step budget (DRIL, T-REX).
+
+    Budget, whole-rollout schedule, training envs, the reward wrapper and normalisation
+    (:func:`reward_venv`), PPO (``ppo_cls``), learning, the budget check and the harness's
+    policy adapter.  ``before_learn(ppo, env)`` runs after PPO is built (a warm start, say)
+    and returns info entries; ``after_learn(ppo)`` returns (extra gradient steps, info).
+    """
+    budget = env_budget(cfg, data)
+    sched = schedule(cfg, budget)
+    venv = make_venv(data, sched.n_envs, data.seed)
+    env = reward_venv(venv, reward_fn, cfg)
+    ppo = make_ppo(cfg, env, sched, data.seed, cls=ppo_cls)
+    info: dict[str, Any] = {"rounds": sched.n_rounds, "rollout": sched.rollout,
+                            "horizon": cfg.horizon}
+    if before_learn is not None:
+        info.update(before_learn(ppo, env))
+    ppo.learn(total_timesteps=sched.env_steps)
+    used = check_budget(ppo.num_timesteps, budget)
+    grad = ppo_grad_steps(cfg, sched)
+    if after_learn is not None:
+        extra, more = after_learn(ppo)
+        grad += extra
+        info.update(more)
+    return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
+                     env_steps=used, info=info)
+
+
+def ppo_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
+    """Optimiser steps PPO took: epochs x minibatches per rollout, per round."""
+    per_epoch = math.ceil(sched.rollout / minibatch(cfg, sched))
+    return sched.n_rounds * cfg.ppo_n_epochs * per_epoch
+
+
+def check_budget(used: int, budget: int) -> int:
+    """``used`` if it is within ``budget`` (a method overspending is a bug, not a result)."""
+    if used > budget:
+        raise RuntimeError(f"used {used} env steps, over the budget of {budget}")
+    return int(used)

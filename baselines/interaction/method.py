@@ -1,0 +1,54 @@
+"""The harness base class of the environment-interaction methods: configuration per profile
+and dry-run cost estimates."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from baselines.interaction.config import PAPER_EPOCHS, configure_interaction
+from baselines.interaction.learners import schedule
+from bench.harness.methods import Info, Method
+
+
+class InteractionMethod(Method):
+    """Base of the methods that train a policy by interacting with the environment.
+
+    ``configure`` applies the profile's interaction settings, then the pre-training budgets
+    named in :attr:`scaled_fields` (``{field: (paper value, minimum)}``, scaled like the
+    profile's BC epochs), then the cell's overrides.
+    """
+
+    kind: ClassVar[str] = "imitation"
+    needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.ENV})
+    scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {}
+    #: for dry-run estimates: training seconds per env step on Hopper with the profiles'
+    #: rollout split, per learner, and pre-training seconds at the paper profile's budgets
+    #: (scaled like them); each method sets its own, measured (see its class)
+    step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_200}
+    pretrain_seconds: ClassVar[float] = 0.0
+
+    @classmethod
+    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+        """Profile interaction settings, scaled pre-training budgets, then the overrides."""
+        return configure_interaction(cls.Config, profile, overrides, cls.scaled_fields)
+
+    @classmethod
+    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+        """Env steps x (the method's Hopper cost per step, corrected for the split and for
+        the task's env step time) + its pre-training, scaled like the profile's budgets."""
+        from bench.harness.rates import env_step_extra_seconds, split_slowdown
+
+        cfg = cls.configure(profile, dict(cell.overrides))
+        learner = getattr(cfg, "rl_algo", "ppo")
+        per_step = cls.step_seconds.get(learner, max(cls.step_seconds.values()))
+        per_step = per_step * split_slowdown(cfg.n_envs) + env_step_extra_seconds(cell.task)
+        steps = schedule(cfg, int(cfg.env_steps)).env_steps
+        return steps * per_step + cls.pretrain_seconds * profile.epochs / PAPER_EPOCHS
+
+    @classmethod
+    def estimate_basis(cls) -> str:
+        rates = ", ".join(f"{k.upper()} {1 / v:,.0f} env steps/s"
+                          for k, v in cls.step_seconds.items())
+        pre = (f" + {cls.pretrain_seconds / 60:.1f} min pre-training at the paper budget"
+               if cls.pretrain_seconds else "")
+        return f"{rates} on Hopper at the profiles' split{pre} (published table1 records)"
