@@ -133,3 +133,27 @@ def test_verdict_rising_curve_is_still_improving_and_flat_one_is_not():
     assert not learning.verdicts(_frame(noisy))["still_improving"].iloc[0]
     table = learning.curve_table(_frame(rising + flat), "s")
     assert list(table.frame["still improving"]) == ["yes", "no"]
+
+
+@pytest.mark.parametrize("name", ["gail", "dril"])
+def test_interaction_curve_has_ten_points_and_changes_no_fit(name, hopper_ds):
+    """GAIL (imitation's trainer) and DRIL (PPO on a learned reward with its own loop): ten
+    points of a 16-rollout budget, and the same trained policy with or without them."""
+    cls = get_method(name)
+    cfg = cls.configure(PROFILES.spec("smoke"), {"env_steps": 4_096, "n_envs": 2,
+                                                  "ppo_n_steps": 128, "ppo_batch_size": 64})
+    method = cls(cfg)
+    data = method_input(hopper_ds, method.needs, seed=3, env_step_budget=4_096)
+    obs = np.asarray(hopper_ds.observations[:64], np.float64)
+    plain = method.fit(data)
+    rec = curves.CurveRecorder(get_task("Hopper-v4"), episodes=1)
+    with curves.recording(rec):
+        recorded = method.fit(data)
+    for deterministic in (True, False):
+        a = plain.policy.act(obs, deterministic, np.random.default_rng(0))
+        b = recorded.policy.act(obs, deterministic, np.random.default_rng(0))
+        np.testing.assert_array_equal(a, b)
+    points = rec.as_record()["points"]
+    assert len(points) == curves.CURVE_POINTS
+    assert [p["done"] for p in points] == sorted({p["done"] for p in points})
+    assert points[-1]["done"] == recorded.env_steps == 4_096

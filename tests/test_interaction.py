@@ -489,6 +489,10 @@ def _check_records(recs: dict) -> None:
         assert rec.compute["grad_steps"] > 0
         assert len(rec.returns) == smoke.eval_episodes
         assert rec.config["env_steps"] == smoke.env_steps
+        # the learning curve ends where training ended, on the evaluation's first episodes
+        last = rec.curve["points"][-1]
+        assert last["done"] == rec.compute["env_steps"], name
+        assert len(last["deterministic"]) == len(last["stochastic"]) == smoke.curve_episodes
 
 
 def test_every_method_end_to_end_on_hopper(tmp_path):

@@ -26,6 +26,7 @@ from baselines.interaction.learners import (
     env_budget,
     learner_grad_steps,
     make_learner,
+    report_curve,
     schedule,
 )
 from baselines.interaction.policy import SB3PolicyAdapter
@@ -156,6 +157,7 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
             for _ in range(disc_updates(cfg, r, sched.rollout, batch)):
                 with networks.training(trainer.reward_train):
                     disc_losses.append(trainer.train_disc()["disc_loss"])
+            report_curve(ppo, data, sched.env_steps, final=r == sched.n_rounds - 1)
     used = check_budget(ppo.num_timesteps, budget)
     info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "demo_batch_size": batch,
             "disc_loss_first": disc_losses[0], "disc_loss_last": disc_losses[-1],

@@ -11,12 +11,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines.interaction.config import InteractionConfig
 from baselines.interaction.envs import make_venv, reward_venv
 from baselines.interaction.policy import SB3PolicyAdapter
 from bench.data.sb3_parts import ACTIVATIONS
+from bench.harness import curves
 from bench.harness.methods import FitResult, MethodInput
 
 
@@ -158,7 +160,8 @@ def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Call
                             "horizon": cfg.horizon}
     if before_learn is not None:
         info.update(before_learn(ppo, env))
-    ppo.learn(total_timesteps=sched.env_steps)
+    ppo.learn(total_timesteps=sched.env_steps, callback=CurveCallback(data, sched.env_steps))
+    report_curve(ppo, data, sched.env_steps, final=True)
     used = check_budget(ppo.num_timesteps, budget)
     grad = ppo_grad_steps(cfg, sched)
     if after_learn is not None:
@@ -180,3 +183,28 @@ def check_budget(used: int, budget: int) -> int:
     if used > budget:
         raise RuntimeError(f"used {used} env steps, over the budget of {budget}")
     return int(used)
+
+
+def report_curve(model: Any, data: MethodInput, total: int, final: bool = False) -> None:
+    """Hand the learner's current policy to the harness's learning curve
+    (:func:`bench.harness.curves.checkpoint`) at ``model.num_timesteps`` of ``total``."""
+    done = int(model.num_timesteps)
+    if final or curves.due(done, total):
+        curves.checkpoint(lambda: SB3PolicyAdapter.from_model(model, data.action_space), done,
+                          total, final=final)
+
+
+class CurveCallback(BaseCallback):
+    """Reports the policy to the learning curve before each rollout, i.e. after the update of
+    the previous one (SB3 calls ``_on_rollout_start`` once the last ``train()`` returned)."""
+
+    def __init__(self, data: MethodInput, total: int) -> None:
+        super().__init__()
+        self._data, self._total = data, int(total)
+
+    def _on_rollout_start(self) -> None:
+        if self.model.num_timesteps > 0:
+            report_curve(self.model, self._data, self._total)
+
+    def _on_step(self) -> bool:
+        return True

@@ -46,6 +46,13 @@ class InteractionMethod(Method):
         return steps * per_step + cls.pretrain_seconds * profile.epochs / PAPER_EPOCHS
 
     @classmethod
+    def curve_points(cls, profile: Any, cell: Any) -> int:
+        """Every tenth of the env-step budget (:data:`bench.harness.curves.CURVE_POINTS`)."""
+        from bench.harness.curves import CURVE_POINTS
+
+        return CURVE_POINTS
+
+    @classmethod
     def estimate_basis(cls) -> str:
         rates = ", ".join(f"{k.upper()} {1 / v:,.0f} env steps/s"
                           for k, v in cls.step_seconds.items())
