@@ -65,6 +65,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
             "eps": float("nan") if r.eps is None else float(r.eps),
             "n_pairs": int(r.n_pairs), "seed": int(r.seed), "status": r.status,
             "score": sto if used == "stochastic" else det, "acting": used,
+            "episode_scores": _episode_scores(r, used),
             "score_deterministic": det, "score_stochastic": sto,
             "x_distance": float(np.mean(xs)) if xs else float("nan"),
             "stand_still": _float((r.episodes or {}).get("stand_still_normalized")),
@@ -82,8 +83,46 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
                "n_pairs", "seed", "status", "score", "acting", "score_deterministic",
                "score_stochastic", "x_distance", "stand_still", "n_episodes", "given", "dataset_id",
                "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "config_key",
-               "error_type", "error_message"]
+               "error_type", "error_message", "episode_scores"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _episode_scores(r: ResultRecord, used: str) -> tuple[float, ...]:
+    """The record's per-episode normalised scores under protocol ``used`` (() if absent)."""
+    if r.status != "ok":
+        return ()
+    values = (r.stochastic or {}).get("normalized") if used == "stochastic" else r.normalized
+    return tuple(float(v) for v in values or ())
+
+
+#: bootstrap replications of the seeds-and-episodes interval of every setting
+INTERVAL_REPS = 2000
+
+
+def seeds_episodes_interval(episodes: list[tuple[float, ...]], reps: int = INTERVAL_REPS,
+                            seed: int = 0, confidence: float = 0.95) -> tuple[float, float]:
+    """A percentile-bootstrap interval of a setting's mean score over seeds *and* episodes.
+
+    Each replicate draws the seeds with replacement, then, within every drawn seed, its
+    episodes with replacement, and takes the mean of the seed means (the table's statistic).
+    It covers what a rerun elsewhere can move: another draw of training (the seeds) and of
+    which episodes go well (episode outcomes of a policy on a knife edge change with rounding,
+    e.g. on a machine with other CPU kernels; README, "Reproducibility"). NaN without episodes.
+    """
+    runs = [np.asarray(e, float) for e in episodes if len(e)]
+    if not runs:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    n = len(runs)
+    picks = rng.integers(n, size=(reps, n))
+    means = np.empty((reps, n))
+    for j, run in enumerate(runs):
+        # the episode-level resample of run j, used wherever a replicate drew seed j
+        draws = run[rng.integers(len(run), size=(reps, len(run)))].mean(axis=1)
+        means[picks == j] = np.broadcast_to(draws[:, None], (reps, n))[picks == j]
+    stat = means.mean(axis=1)
+    alpha = (1.0 - confidence) / 2
+    return float(np.quantile(stat, alpha)), float(np.quantile(stat, 1 - alpha))
 
 
 def _config_key(config: dict) -> str:
@@ -157,7 +196,8 @@ def aggregate(frame: pd.DataFrame) -> pd.DataFrame:
     ok, _ = ok_cells(frame)
     columns = [*KEYS, "mean", "std", "n", "seeds", "min", "max", "given", "demonstrator_mean",
                "demonstrator_std", "demonstrator_n", "paper_mean", "paper_std", "diff",
-               "det_mean", "det_std", "sto_mean", "sto_std", "x_distance", "stand_still"]
+               "det_mean", "det_std", "sto_mean", "sto_std", "x_distance", "stand_still",
+               "ci_low", "ci_high"]
     if ok.empty:
         return pd.DataFrame(columns=columns)
     rows = []
@@ -182,6 +222,8 @@ def aggregate(frame: pd.DataFrame) -> pd.DataFrame:
             "diff": float(np.mean(scores)) - ref[0] if ref else float("nan"),
             **_spread("det", g["score_deterministic"]), **_spread("sto", g["score_stochastic"]),
             "x_distance": _nanmean(g["x_distance"]), "stand_still": _nanmean(g["stand_still"]),
+            **dict(zip(("ci_low", "ci_high"), seeds_episodes_interval(
+                list(g["episode_scores"]) if "episode_scores" in g else []))),
         })
     return pd.DataFrame(rows, columns=columns)
 

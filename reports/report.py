@@ -129,6 +129,7 @@ def _acting_note(cells: pd.DataFrame, acting: str) -> str:
 def head_tables(report: Report, suite: str) -> list[tables.Table]:
     """The tables shown before a suite's figures: main, figure panels, acting, references, info."""
     out = [tables.main_table(report.agg, suite),
+           tables.interval_table(report.agg, suite),
            *tables.panel_tables(report.agg, suite),
            tables.acting_table(report.agg, suite),
            tables.references_table(report.agg, suite),

@@ -230,6 +230,27 @@ def settings_table(agg: pd.DataFrame, suite: str, title: str | None = None,
     return Table(title or f"Normalised score ({suite})", _frame(rows, keys, columns), notes)
 
 
+def interval_table(agg: pd.DataFrame, suite: str, digits: int = 3) -> Table | None:
+    """The main grid's methods as "mean [95% interval over seeds and episodes]"
+    (:func:`reports.aggregate.seeds_episodes_interval`); None when no record has episodes."""
+    sub = agg[(agg["suite"] == suite) & (agg["kind"] == "imitation")]
+    if "ci_low" not in sub or sub["ci_low"].isna().all():
+        return None
+    keys = ["task", "noise", "eps", "n_pairs"]
+    columns: list[object] = list(paper.label_order(set(sub["label"]), suite))
+    rows = {k: {} for k in _sorted_rows(sub, keys, suite)}
+    for _, r in sub.iterrows():
+        rows[_row_key(r, keys)][r["label"]] = (
+            MISSING if _nan(r["ci_low"]) else
+            f"{r['mean']:.{digits}f} [{r['ci_low']:.{digits}f}, {r['ci_high']:.{digits}f}]")
+    return Table(f"Normalised score with its 95% interval over seeds and episodes ({suite})",
+                 _frame(rows, keys, columns),
+                 ["percentile bootstrap: seeds drawn with replacement, then each drawn seed's "
+                  "evaluation episodes; it covers a rerun's training draw and which episodes "
+                  "go well, so two runs (another machine's, say) agree when their intervals "
+                  "overlap"])
+
+
 def main_table(agg: pd.DataFrame, suite: str) -> Table:
     """The suite's headline table: Table 1 / Table 2 layouts, else :func:`settings_table`."""
     sub = agg[agg["suite"] == suite]

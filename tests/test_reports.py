@@ -478,3 +478,19 @@ def test_figure_panels_split_by_noise_and_fall_back_to_pairs(tmp_path) -> None:
     write_record(make_record(suite="fig2", label="BCND", task="Hopper-v4", seed=0, score=0.4),
                  single)
     assert tables.panel_tables(build_report(single, reps=REPS).agg, "fig2") == []
+
+
+def test_seeds_episodes_interval_brackets_the_mean_and_widens_with_episode_spread():
+    from reports.aggregate import seeds_episodes_interval
+
+    steady = [(0.5, 0.5, 0.5), (0.5, 0.5, 0.5)]
+    assert seeds_episodes_interval(steady) == (0.5, 0.5)
+    # a policy whose episodes either run (0.9) or fail (0.1): same mean, a wide interval
+    flaky = [(0.9, 0.1, 0.9, 0.1), (0.1, 0.9, 0.1, 0.9)]
+    lo, hi = seeds_episodes_interval(flaky)
+    assert lo < 0.5 < hi and hi - lo > 0.3
+    assert seeds_episodes_interval(flaky) == (lo, hi)  # seeded: the same interval every time
+    # seeds that disagree widen it even with steady episodes
+    lo2, hi2 = seeds_episodes_interval([(0.2, 0.2), (0.8, 0.8)])
+    assert (lo2, hi2) == (0.2, 0.8)
+    assert np.isnan(seeds_episodes_interval([])[0])
