@@ -1,0 +1,378 @@
+"""The README's results at a glance, generated from the published result records.
+
+``python -m reports.summary results/published`` prints a Markdown block: Table 2's headline
+rows per task, then one line per published folder (its cell count, a few headline numbers,
+links to its report and to the page of ``docs/`` that discusses it).  With
+``--update README.md`` it replaces the block between :data:`BEGIN` and :data:`END` in that file
+instead, so the README's numbers come from the records and cannot drift from them (a test
+compares the two).
+
+Every number is a mean over seeds of the per-cell mean normalised score, over the cells every
+report keeps (:func:`reports.aggregate.ok_cells`: one config per label and setting, the newest
+record of a repeated cell), so it equals the reports' ``det_mean`` / ``sto_mean``
+(:func:`reports.aggregate.aggregate`, which computes much more and is slower).  Each headline
+names its acting protocol: the one the folder's report shows by default
+(``bench.harness.suites.report_acting`` of its records' profile and task; reports do not
+import the harness, so each headline states it and a test checks it against that rule).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from bench.core.errors import BenchError
+from bench.harness.records import read_records
+from reports import paper
+from reports.aggregate import KEYS, ok_cells, records_frame
+from reports.atomic import write_text
+
+BEGIN = ("<!-- summary:begin (generated: python -m reports.summary results/published "
+         "--update README.md; do not edit by hand) -->")
+END = "<!-- summary:end -->"
+
+#: headline protocol -> the :func:`means` column that holds it
+ACTING = {"sampled": "sto_mean", "mean action": "det_mean"}
+#: how a headline turns its picks into numbers per task
+KINDS = ("picks", "range", "best")
+
+_DIGITS = 3
+_VERSION = re.compile(r"-v\d+$")
+
+
+class SummaryError(BenchError, ValueError):
+    """A summary that cannot be made or written; the one-line message names the fix."""
+
+
+@dataclass(frozen=True)
+class Pick:
+    """One label at one setting: ``setting`` holds (column, value) filters on the
+    :func:`means` frame (``noise``, ``eps``, ``n_pairs``); ``eps = None`` is the pooled Table 1
+    data."""
+
+    label: str
+    setting: tuple[tuple[str, object], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.label:
+            raise ValueError("a summary pick needs a label")
+        for column, _ in self.setting:
+            if column not in ("noise", "eps", "n_pairs"):
+                raise ValueError(f"a summary pick filters on noise, eps or n_pairs, not {column!r}")
+
+
+@dataclass(frozen=True)
+class Headline:
+    """How one published folder is summarised in one line of the index.
+
+    ``kind``: ``picks`` shows, per task, the picks' scores joined by arrows; ``range`` the
+    lowest and highest score over every label starting with the first pick's label, at its
+    setting; ``best`` the first pick beside the best-scoring other label at its setting.
+    ``docs`` is the page of ``docs/`` that discusses the folder, relative to the repository root.
+    """
+
+    text: str
+    acting: str
+    picks: tuple[Pick, ...]
+    docs: str
+    kind: str = "picks"
+
+    def __post_init__(self) -> None:
+        if self.acting not in ACTING:
+            raise ValueError(f"unknown acting {self.acting!r}; use one of {', '.join(ACTING)}")
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown headline kind {self.kind!r}; use one of {', '.join(KINDS)}")
+        if not self.picks:
+            raise ValueError("a headline needs at least one pick")
+
+
+def _at(**setting: object) -> tuple[tuple[str, object], ...]:
+    return tuple(setting.items())
+
+
+_T2 = _at(noise="uniform", eps=0.3, n_pairs=50_000)
+_EPS5 = _at(noise="uniform", eps=0.5, n_pairs=50_000)
+_POOLED = _at(eps=None)
+
+#: published folder -> its headline, in the index's order; a folder not listed here comes
+#: last and shows its labels and tasks only
+HEADLINES: dict[str, Headline] = {
+    "table2-paper": Headline(
+        "uniform eps 0.3, sampled, BC-Single → BCND(K=5,K_old=5)", "sampled",
+        (Pick("BC-Single", _T2), Pick("BCND(K=5,K_old=5)", _T2)), "docs/results/table2.md"),
+    "table2-clean-paper": Headline(
+        "uniform eps 0.3, sampled, BC-Clean (BC on the expert's own pairs)", "sampled",
+        (Pick("BC-Clean", _T2),), "docs/results/table2.md"),
+    "readings-paper": Headline(
+        "uniform eps 0.3, sampled, lowest–highest BCND over its readings", "sampled",
+        (Pick("BCND", _T2),), "docs/results/readings.md", kind="range"),
+    "readings-discrete-paper": Headline(
+        "uniform eps 0.5, sampled, BC-Single → BCND", "sampled",
+        (Pick("BC-Single", _EPS5), Pick("BCND", _EPS5)), "docs/results/readings.md"),
+    "fig2-quick": Headline(
+        "uniform eps 0.5, mean action, BC-Single → BCND", "mean action",
+        (Pick("BC-Single", _EPS5), Pick("BCND", _EPS5)), "docs/results/figure2.md"),
+    "fig2d-quick": Headline(
+        "uniform eps 0.3, mean action, BCND at N = 5,000 → 100,000", "mean action",
+        (Pick("BCND", _at(noise="uniform", eps=0.3, n_pairs=5_000)),
+         Pick("BCND", _at(noise="uniform", eps=0.3, n_pairs=100_000))),
+        "docs/results/figure2.md"),
+    "fig3-quick": Headline(
+        "uniform eps 0.5, sampled, BC-Single → BCND", "sampled",
+        (Pick("BC-Single", _EPS5), Pick("BCND", _EPS5)), "docs/results/figure3.md"),
+    "fig3-paper": Headline(
+        "uniform eps 0.5, sampled, BC-Single → BCND", "sampled",
+        (Pick("BC-Single", _EPS5), Pick("BCND", _EPS5)), "docs/results/figure3.md"),
+    "table1-paper": Headline(
+        "pooled data, sampled, BCND and the best interaction method", "sampled",
+        (Pick("BCND", _POOLED),), "docs/results/table1.md", kind="best"),
+    "table1-quick": Headline(
+        "pooled data, mean action, BCND and the best interaction method", "mean action",
+        (Pick("BCND", _POOLED),), "docs/results/table1.md", kind="best"),
+    "table1-bc-paper": Headline(
+        "pooled data, sampled, BC-Single", "sampled",
+        (Pick("BC-Single", _POOLED),), "docs/results/table1.md"),
+    "rollout-split-quick": Headline(
+        "pooled data, mean action, DRIL with 16 x 128 → 1 x 2,048 rollouts", "mean action",
+        (Pick("DRIL(16x128)", _POOLED), Pick("DRIL(1x2048)", _POOLED)),
+        "docs/results/table1.md"),
+    "trex-reference-quick": Headline(
+        "pooled data, mean action, T-REX members' average → last member / n", "mean action",
+        (Pick("T-REX", _POOLED), Pick("T-REX(reference)", _POOLED)), "docs/results/table1.md"),
+}
+
+#: the labels of Table 2's headline table, one column each (BC-Clean, from its own folder, last)
+TABLE2_LABELS: tuple[str, ...] = ("BC-Single", "BCND(K=5,K_old=5)")
+
+
+def _num(value: float) -> str:
+    return "—" if value is None or not math.isfinite(value) else f"{value:.{_DIGITS}f}"
+
+
+def _short(task: str) -> str:
+    """``"HalfCheetah-v4"`` -> ``"HalfCheetah"`` (the index lines are long enough)."""
+    return _VERSION.sub("", task)
+
+
+def _select(agg: pd.DataFrame, pick: Pick, labels: str = "same") -> pd.DataFrame:
+    """The :func:`means` rows at ``pick``'s setting: of its label (``labels="same"``, one per
+    task), of every label starting with it (``"prefix"``) or of every label (``"all"``)."""
+    rows = {"same": lambda: agg[agg["label"] == pick.label],
+            "prefix": lambda: agg[agg["label"].str.startswith(pick.label)],
+            "all": lambda: agg}[labels]()
+    for column, value in pick.setting:
+        if column == "eps" and value is None:
+            rows = rows[rows["eps"].isna()]
+        elif column == "eps":
+            rows = rows[(rows["eps"] - float(value)).abs() < 1e-9]  # type: ignore[arg-type]
+        else:
+            rows = rows[rows[column] == value]
+    return rows
+
+
+def _by_task(rows: pd.DataFrame, column: str) -> dict[str, float]:
+    return {str(t): float(v) for t, v in zip(rows["task"], rows[column], strict=True)}
+
+
+def headline_text(agg: pd.DataFrame, headline: Headline, suite: str = "") -> str:
+    """``headline``'s numbers per task from ``agg`` (a :func:`means` frame), e.g.
+    ``"HalfCheetah 0.083 → 0.673, Hopper 0.154 → 0.414"``; ``—`` when there are none."""
+    column = ACTING[headline.acting]
+    parts: list[str] = []
+    if headline.kind == "picks":
+        scores = [_by_task(_select(agg, p), column) for p in headline.picks]
+        tasks = set.intersection(*(set(s) for s in scores))
+        for task in paper.task_order(tasks, suite):
+            parts.append(f"{_short(task)} " + " → ".join(_num(s[task]) for s in scores))
+    elif headline.kind == "range":
+        rows = _select(agg, headline.picks[0], labels="prefix")
+        for task in paper.task_order(set(rows["task"]), suite):
+            values = rows[rows["task"] == task][column].astype(float)
+            parts.append(f"{_short(task)} {_num(values.min())}–{_num(values.max())}")
+    else:  # best
+        pick = headline.picks[0]
+        own = _by_task(_select(agg, pick), column)
+        everyone = _select(agg, pick, labels="all")
+        for task in paper.task_order(set(own), suite):
+            others = everyone[(everyone["task"] == task) & (everyone["label"] != pick.label)]
+            others = others[others[column].astype(float).notna()]
+            text = f"{_short(task)} {pick.label} {_num(own[task])}"
+            if len(others):
+                best = others.loc[others[column].astype(float).idxmax()]
+                text += f", {best['label']} {_num(float(best[column]))}"
+            parts.append(text)
+    return ", ".join(parts) if parts else "—"
+
+
+def fallback_text(agg: pd.DataFrame) -> str:
+    """What the index says of a folder without a headline: its labels and tasks."""
+    labels = ", ".join(paper.label_order(set(agg["label"])))
+    tasks = ", ".join(_short(t) for t in paper.task_order(set(agg["task"])))
+    return f"labels {labels}; tasks {tasks}" if labels else "—"
+
+
+def means(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per setting (:data:`reports.aggregate.KEYS`) of a :func:`reports.aggregate.records_frame`:
+    the mean over seeds of the mean-action (``det_mean``) and sampled (``sto_mean``) scores,
+    the number of cells, the noisy demonstrator's score (mean over the distinct datasets) and
+    the paper's mean (``paper_mean``, NaN where the paper has none)."""
+    columns = [*KEYS, "det_mean", "sto_mean", "n", "demonstrator_mean", "paper_mean"]
+    ok, _ = ok_cells(frame)
+    if ok.empty:
+        return pd.DataFrame(columns=columns)
+    rows = []
+    for key, g in ok.groupby(KEYS, dropna=False, sort=True):
+        row = dict(zip(KEYS, key, strict=True))
+        demo = g.dropna(subset=["demonstrator_normalized"]).drop_duplicates(
+            subset=["dataset_id"])["demonstrator_normalized"]
+        ref = paper.paper_value(row["suite"], row["label"], row["task"])
+        rows.append({**row, "det_mean": g["score_deterministic"].astype(float).mean(),
+                     "sto_mean": g["score_stochastic"].astype(float).mean(), "n": len(g),
+                     "demonstrator_mean": demo.astype(float).mean() if len(demo) else math.nan,
+                     "paper_mean": ref[0] if ref else math.nan})
+    return pd.DataFrame(rows, columns=columns)
+
+
+@dataclass(frozen=True)
+class Folder:
+    """One published folder read for the summary: its path, ok cells, suite and means."""
+
+    path: Path
+    cells: int
+    suite: str
+    agg: pd.DataFrame
+
+
+def read_folder(path: Path) -> Folder:
+    """Read ``path``'s records (their digests checked) into a :class:`Folder`."""
+    frame = records_frame(read_records(path), acting="deterministic")
+    agg = means(frame)
+    suites = sorted(set(agg["suite"])) if len(agg) else []
+    return Folder(Path(path), int(agg["n"].sum()) if len(agg) else 0,
+                  suites[0] if len(suites) == 1 else "", agg)
+
+
+def published_folders(root: Path) -> list[Path]:
+    """The folders of ``root`` that hold a ``records/`` folder, by name."""
+    root = Path(root)
+    if not root.is_dir():
+        raise SummaryError(f"no folder {root}; pass the published results folder, e.g. "
+                           "`python -m reports.summary results/published`")
+    folders = sorted(p for p in root.iterdir() if (p / "records").is_dir())
+    if not folders:
+        raise SummaryError(f"{root} holds no folder with records/; pass the published results "
+                           "folder, e.g. `python -m reports.summary results/published`")
+    return folders
+
+
+def _link(target: Path, base: Path) -> str:
+    return Path(os.path.relpath(target, base)).as_posix()
+
+
+def table2_lines(table2: Folder | None, clean: Folder | None) -> list[str]:
+    """Table 2's headline rows per task: sampled / mean action [the paper's mean]."""
+    if table2 is None:
+        return []
+    agg = table2.agg
+    heads = list(TABLE2_LABELS)
+    if clean is not None:
+        heads.append("BC-Clean (oracle)")
+    lines = ["Table 2 at the paper profile (uniform eps = 0.3, N = 50,000; mean over seeds,",
+             "sampled / mean-action score, the paper's mean in brackets):", "",
+             "| task | " + " | ".join(heads) + " | noisy demonstrator |",
+             "|---|" + "---|" * (len(heads) + 1)]
+    for task in paper.task_order(set(agg["task"]), "table2"):
+        cells, demo = [], float("nan")
+        for label in TABLE2_LABELS:
+            row = _select(agg[agg["task"] == task], Pick(label, _T2))
+            if not len(row):
+                cells.append("—")
+                continue
+            r = row.iloc[0]
+            demo = float(r["demonstrator_mean"])
+            ref = f" [{_num(float(r['paper_mean']))}]" if math.isfinite(r["paper_mean"]) else ""
+            cells.append(f"{_num(float(r['sto_mean']))} / {_num(float(r['det_mean']))}{ref}")
+        if clean is not None:
+            row = _select(clean.agg[clean.agg["task"] == task], Pick("BC-Clean", _T2))
+            cells.append("—" if not len(row) else
+                         f"{_num(float(row.iloc[0]['sto_mean']))} / "
+                         f"{_num(float(row.iloc[0]['det_mean']))}")
+        lines.append(f"| {task} | " + " | ".join(cells) + f" | {_num(demo)} |")
+    return lines
+
+
+def render(root: Path, base: Path | None = None) -> str:
+    """The summary block (without its markers) for the published folders under ``root``;
+    links are relative to ``base`` (default: the current folder), the README's folder."""
+    base = Path.cwd() if base is None else Path(base)
+    folders = {p.name: read_folder(p) for p in published_folders(root)}
+    lines = table2_lines(folders.get("table2-paper"), folders.get("table2-clean-paper"))
+    if lines:
+        lines.append("")
+    lines += ["Every published folder (mean over seeds; each line names its protocol, the one its",
+              "report shows by default):", "",
+              "| folder | cells | headline | report | discussed in |", "|---|---|---|---|---|"]
+    order = [n for n in HEADLINES if n in folders] + sorted(set(folders) - set(HEADLINES))
+    for name in order:
+        folder, head = folders[name], HEADLINES.get(name)
+        text = (f"{head.text}: {headline_text(folder.agg, head, folder.suite)}" if head
+                else fallback_text(folder.agg))
+        report = folder.path / "report" / "report.md"
+        report_link = f"[report]({_link(report, base)})" if report.exists() else "—"
+        docs = f"[{Path(head.docs).stem}]({_link(base / head.docs, base)})" if head else "—"
+        lines.append(f"| `{name}` | {folder.cells} | {text} | {report_link} | {docs} |")
+    return "\n".join(lines) + "\n"
+
+
+def splice(text: str, block: str) -> str:
+    """``text`` with the part between :data:`BEGIN` and :data:`END` replaced by ``block``."""
+    start, end = text.find(BEGIN), text.find(END)
+    if start < 0 or end < start:
+        raise SummaryError(f"no summary markers in the file; put the lines {BEGIN!r} and "
+                           f"{END!r} where the summary goes")
+    return text[:start + len(BEGIN)] + "\n" + block + text[end:]
+
+
+def block_of(text: str) -> str:
+    """The part of ``text`` between :data:`BEGIN` and :data:`END` (what :func:`render` made)."""
+    start, end = text.find(BEGIN), text.find(END)
+    if start < 0 or end < start:
+        raise SummaryError(f"no summary markers in the file; put the lines {BEGIN!r} and "
+                           f"{END!r} where the summary goes")
+    return text[start + len(BEGIN):end].lstrip("\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m reports.summary RESULTS [--update FILE]``; exit 2 with one ``error:`` line."""
+    parser = argparse.ArgumentParser(prog="python -m reports.summary", description=__doc__)
+    parser.add_argument("results", type=Path, help="the published results folder")
+    parser.add_argument("--update", type=Path, metavar="FILE",
+                        help="replace the summary block of FILE (e.g. README.md) in place")
+    args = parser.parse_args(argv)
+    try:
+        if args.update is None:
+            sys.stdout.write(render(args.results))
+            return 0
+        if not args.update.is_file():
+            raise SummaryError(f"no file {args.update}; pass the README to update")
+        old = args.update.read_text()
+        block_of(old)  # the markers are checked before any record is read
+        new = splice(old, render(args.results, base=args.update.resolve().parent))
+        write_text(args.update, new)
+        print(f"{args.update}: summary {'unchanged' if new == old else 'updated'}")
+        return 0
+    except BenchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
