@@ -1,0 +1,217 @@
+"""The README and ``docs/`` stay true to the code and the records.
+
+The README's results summary and the experts page's table are generated; these tests check
+that the committed text equals what the generators print from the published records (reading
+records and cards only, no training), that each headline shows the protocol its folder's
+report shows, and that every relative link in the README and ``docs/`` points to a file (and
+heading) that exists.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from reports import summary
+
+REPO = Path(__file__).resolve().parent.parent
+PUBLISHED = REPO / "results" / "published"
+README = REPO / "README.md"
+DOCS = REPO / "docs"
+
+EXPERTS_BEGIN = ("<!-- experts:begin (generated: python -m bench.data.expert_table "
+                 "results/published/table2-paper) -->")
+EXPERTS_END = "<!-- experts:end -->"
+
+_FENCE = re.compile(r"^```.*?^```", re.S | re.M)
+_LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+_HEADING = re.compile(r"^(#{1,6})\s+(.+?)\s*#*$", re.M)
+
+
+def _markdown_files() -> list[Path]:
+    return [README, *sorted(DOCS.rglob("*.md"))]
+
+
+def _prose(path: Path) -> str:
+    """``path``'s text without fenced code blocks (their ``#`` lines are not headings)."""
+    return _FENCE.sub("", path.read_text())
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor for a heading: lower case, punctuation dropped, spaces to hyphens."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
+
+
+def _anchors(path: Path) -> set[str]:
+    seen: dict[str, int] = {}
+    out = set()
+    for _, title in _HEADING.findall(_prose(path)):
+        slug = _slug(title)
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        out.add(slug if n == 0 else f"{slug}-{n}")
+    return out
+
+
+def test_readme_summary_is_the_generators_output():
+    block = summary.block_of(README.read_text())
+    assert block == summary.render(PUBLISHED, base=REPO), (
+        "README.md's results summary differs from the published records; run "
+        "`python -m reports.summary results/published --update README.md`")
+
+
+def test_every_headline_shows_its_reports_default_protocol():
+    from bench.harness.suites import report_acting
+
+    wanted = {"sampled": "stochastic", "mean action": "deterministic"}
+    checked = 0
+    for name, head in summary.HEADLINES.items():
+        for path in sorted((PUBLISHED / name / "records").glob("*.json")):
+            d = json.loads(path.read_text())
+            assert report_acting(d["profile"], d["task"]) == wanted[head.acting], (name, path.name)
+            checked += 1
+    assert checked > 0
+
+
+def test_summary_means_equal_the_reports_aggregate():
+    from bench.harness.records import read_records
+    from reports.aggregate import aggregate, records_frame
+
+    frame = records_frame(read_records(PUBLISHED / "table2-paper"), acting="deterministic")
+    ours, theirs = summary.means(frame), aggregate(frame)
+    assert len(ours) == len(theirs) == 24
+    for column in ("det_mean", "sto_mean", "n", "demonstrator_mean", "paper_mean"):
+        np.testing.assert_allclose(ours[column].astype(float), theirs[column].astype(float),
+                                   rtol=0, atol=1e-12, err_msg=column)
+
+
+def test_every_published_folder_is_in_the_summary_with_its_report():
+    block = summary.block_of(README.read_text())
+    for folder in summary.published_folders(PUBLISHED):
+        assert f"| `{folder.name}` |" in block
+        assert f"(results/published/{folder.name}/report/report.md)" in block
+
+
+def test_experts_page_table_is_the_generators_output():
+    from bench.data.expert_table import rows
+
+    text = (DOCS / "experts.md").read_text()
+    start, end = text.index(EXPERTS_BEGIN) + len(EXPERTS_BEGIN), text.index(EXPERTS_END)
+    assert text[start:end].strip("\n") == "\n".join(rows([PUBLISHED / "table2-paper"])), (
+        "docs/experts.md's table differs from `python -m bench.data.expert_table "
+        "results/published/table2-paper`; paste that command's output between the markers")
+
+
+def test_every_relative_link_points_to_an_existing_file_and_heading():
+    broken = []
+    for path in _markdown_files():
+        for target in _LINK.findall(_prose(path)):
+            if re.match(r"^[a-z][a-z0-9+.-]*:", target):
+                continue  # http:, https:, mailto:
+            file_part, _, anchor = target.partition("#")
+            dest = (path.parent / file_part).resolve() if file_part else path
+            if not dest.exists():
+                broken.append(f"{path.relative_to(REPO)}: {target} (no such file)")
+            elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+                broken.append(f"{path.relative_to(REPO)}: {target} (no such heading)")
+    assert not broken, "broken links:\n" + "\n".join(broken)
+
+
+def test_every_docs_page_is_linked_from_the_readme():
+    text = README.read_text()
+    missing = [p.relative_to(REPO).as_posix() for p in sorted(DOCS.rglob("*.md"))
+               if f"({p.relative_to(REPO).as_posix()})" not in text]
+    assert not missing, f"docs pages the README does not link: {missing}"
+
+
+def test_readme_stays_a_newcomers_page():
+    text = README.read_text()
+    assert "    make run\n" in text and "    make test\n" in text  # CI (.ci/run) and set-up
+    assert "<!-- quickstart:begin" in text and "<!-- quickstart:end -->" in text
+    lines = len(text.splitlines())
+    assert lines <= 300, f"README.md has {lines} lines; move detail to a page of docs/"
+
+
+# --- the generator on hand-made aggregates ---------------------------------------------
+
+def _agg(rows: list[tuple[str, str, float | None, int, float, float]]) -> pd.DataFrame:
+    """(label, task, eps, n_pairs, sampled, mean action) rows as an aggregate frame."""
+    return pd.DataFrame([{"suite": "s", "label": label, "task": task, "noise": "uniform",
+                          "eps": np.nan if eps is None else eps, "n_pairs": n, "sto_mean": sto,
+                          "det_mean": det} for label, task, eps, n, sto, det in rows])
+
+
+AGG = _agg([("BC-Single", "Hopper-v4", 0.5, 100, 0.1, 0.2),
+            ("BCND", "Hopper-v4", 0.5, 100, 0.8, 0.9),
+            ("BCND(x)", "Hopper-v4", 0.5, 100, 0.4, 0.5),
+            ("BC-Single", "Ant-v4", 0.5, 100, 0.3, 1.4),
+            ("BC-Single", "Hopper-v4", None, 100, 0.05, 0.06),
+            ("BCND", "Hopper-v4", None, 100, 0.7, 0.75),
+            ("GAIL", "Hopper-v4", None, 100, 0.2, 0.3),
+            ("DRIL", "Hopper-v4", None, 100, 0.25, 0.1)])
+AT = (("noise", "uniform"), ("eps", 0.5), ("n_pairs", 100))
+
+
+def test_headline_picks_join_per_task_where_every_pick_has_a_score():
+    head = summary.Headline("t", "sampled", (summary.Pick("BC-Single", AT),
+                                             summary.Pick("BCND", AT)), "docs/x.md")
+    assert summary.headline_text(AGG, head) == "Hopper 0.100 → 0.800"  # Ant has no BCND
+
+
+def test_headline_range_and_best():
+    rng = summary.Headline("t", "mean action", (summary.Pick("BCND", AT),), "d", kind="range")
+    assert summary.headline_text(AGG, rng) == "Hopper 0.500–0.900"
+    best = summary.Headline("t", "sampled", (summary.Pick("BCND", (("eps", None),)),), "d",
+                            kind="best")
+    assert summary.headline_text(AGG, best) == "Hopper BCND 0.700, DRIL 0.250"
+    best_det = summary.Headline("t", "mean action", best.picks, "d", kind="best")
+    assert summary.headline_text(AGG, best_det) == "Hopper BCND 0.750, GAIL 0.300"
+
+
+def test_headline_without_scores_and_fallback():
+    head = summary.Headline("t", "sampled", (summary.Pick("T-REX", AT),), "d")
+    assert summary.headline_text(AGG, head) == "—"
+    # the paper's order (reports.paper.label_order), labels it does not know last
+    assert summary.fallback_text(AGG) == ("labels BC-Single, BCND, GAIL, DRIL, BCND(x); "
+                                          "tasks Ant, Hopper")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: summary.Pick(""),
+    lambda: summary.Pick("BCND", (("seed", 0),)),
+    lambda: summary.Headline("t", "argmax", (summary.Pick("BCND"),), "d"),
+    lambda: summary.Headline("t", "sampled", (summary.Pick("BCND"),), "d", kind="median"),
+    lambda: summary.Headline("t", "sampled", (), "d"),
+])
+def test_bad_specs_are_refused(make):
+    with pytest.raises(ValueError):
+        make()
+
+
+def test_splice_replaces_only_the_block():
+    text = f"head\n{summary.BEGIN}\nold\n{summary.END}\ntail\n"
+    new = summary.splice(text, "new\n")
+    assert new == f"head\n{summary.BEGIN}\nnew\n{summary.END}\ntail\n"
+    assert summary.block_of(new) == "new\n"
+    with pytest.raises(summary.SummaryError):
+        summary.splice("no markers\n", "new\n")
+
+
+def test_command_line_errors_are_one_line(tmp_path, capsys):
+    assert summary.main([str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: no folder") and err.count("\n") == 1
+    (tmp_path / "empty").mkdir()
+    readme = tmp_path / "README.md"
+    readme.write_text("no markers\n")
+    assert summary.main([str(PUBLISHED), "--update", str(readme)]) == 2
+    assert "no summary markers" in capsys.readouterr().err
+    assert readme.read_text() == "no markers\n"  # nothing half-written
+    assert summary.main([str(tmp_path / "empty")]) == 2
+    assert "holds no folder with records/" in capsys.readouterr().err
