@@ -71,6 +71,11 @@ for _p in [
             offline_steps=20_000, curve_episodes=3,
             description="a fifth of the epochs, 2 seeds, 10 eval episodes, 200k env steps, "
                         "20k offline-RL steps"),
+    Profile("quickstart", epochs=100, seeds=2, eval_episodes=50, env_steps=200_000,
+            offline_steps=20_000, curve_episodes=3,
+            description="the quick profile's training with 50 evaluation episodes: the README's "
+                        "main job, whose BCND policies at eps 0.1 either run or stall from one "
+                        "episode to the next (10 episodes left its mean to rounding)"),
     Profile("smoke", epochs=2, seeds=1, eval_episodes=2, env_steps=2_048, offline_steps=200,
             max_pairs=1_000, curve_episodes=1,
             description="end-to-end plumbing check: minutes, numbers meaningless"),
@@ -261,9 +266,9 @@ for _s in [
            Variant("2iwil", "2IWIL(labelled=0.5)", (*PAPER_2IWIL, ("labelled_fraction", 0.5)))),
           ("Hopper-v4", "HalfCheetah-v4"), eps=(None,), n_pairs=(10_000,), seeds=2),
     Suite("quickstart", "README main job: HalfCheetah, uniform noise, three eps, BC-Single / "
-          "BC-Ensemble / BCND, N=20,000, quick profile",
+          "BC-Ensemble / BCND, N=20,000, quick training with 50 evaluation episodes",
           BC_FAMILY, ("HalfCheetah-v4",), eps=(0.1, 0.3, 0.5), n_pairs=(20_000,),
-          default_profile="quick"),
+          default_profile="quickstart"),
     Suite("smoke", "end-to-end plumbing check used by the tests (about a minute)",
           BC_FAMILY, ("Hopper-v4",), eps=(0.2,), n_pairs=(1_000,),
           default_profile="smoke"),
