@@ -17,20 +17,27 @@ environment rewards the imitation methods never see; d3rlpy's BC (``d3rlpy-bc``,
   harness evaluates the returned policy itself with seeded episodes);
 - returns a :class:`D3rlpyPolicy` wrapping ``algo.predict``.
 
-Where the paper-profile numbers come from (d3rlpy repository, ``reproductions/offline/*.py``
-of the 2.x scripts, which are not shipped in the wheel; the algorithm-config defaults of the
-installed 2.6.1 are quoted where no script exists): see each config's docstring.
+Settings: each reference's config class is derived from d3rlpy 2.6.1's own config dataclass
+(:class:`SettingsSpec`): the named fields of, e.g., ``d3rlpy.algos.TD3PlusBCConfig`` with
+d3rlpy's types and defaults, except the values the reproduction script sets (d3rlpy
+repository, ``reproductions/offline/*.py`` of the 2.x scripts, which are not shipped in the
+wheel), plus this project's fields (budget, widths, device, scaler switches).  Where each value
+comes from: each spec's ``doc``, the settings class's docstring.  The classes are built on
+first use (importing d3rlpy is slow and noisy), and ``from baselines.offline_rl import
+TD3PlusBCSettings`` still works.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
+from bench.core.errors import BenchError
 from bench.harness.methods import (
     FitResult,
     Info,
@@ -73,33 +80,107 @@ class _D3rlpyConfig(MethodConfig):
         return out
 
 
-@dataclass(frozen=True)
-class TD3PlusBCSettings(_D3rlpyConfig):
-    """TD3+BC (Fujimoto & Gu 2021).
+# --------------------------------------------------------------------------------------------
+# settings: d3rlpy's own config fields and defaults, with the reproduction scripts' values
 
-    Every value is d3rlpy's ``reproductions/offline/td3_plus_bc.py`` (2.x): actor and critic
-    learning rates 3e-4, batch 256, target smoothing sigma 0.2 / clip 0.5, alpha 2.5, actor
-    update every 2 critic updates, ``StandardObservationScaler``, 500,000 steps.  gamma, tau
-    and the two critics are TD3PlusBCConfig defaults of d3rlpy 2.6.1 (the script leaves
-    them), as is the 256-256 encoder.
+
+@dataclass(frozen=True)
+class SettingsSpec:
+    """How one reference's settings class derives from its d3rlpy config class.
+
+    The settings hold ``_D3rlpyConfig``'s fields (budget, widths, device), then ``fields``
+    of the d3rlpy 2.6.1 config class with d3rlpy's own types and defaults, except where
+    the reproduction script sets a value (``script``), then this project's ``own`` fields.
+    The config fields not named (scalers and the optimiser, encoder and Q-function
+    factories, and flags such as CQL's ``soft_q_backup``) are not part of a record: the
+    encoders and scalers are built from the settings' own fields, the rest keep d3rlpy's
+    defaults.  What enters a record is exactly the named fields, in this order.
+
+    Attributes:
+        name: the settings class's name, e.g. ``"TD3PlusBCSettings"``.
+        algo_config: the d3rlpy config class, a name in ``d3rlpy.algos``.
+        fields: the config class's fields the settings hold, in record order.
+        script: ``{field: value}`` the reproduction script passes (each a name in
+            ``fields``); empty where d3rlpy ships no script for the algorithm.
+        own: ``(name, type, default)`` of fields that are not d3rlpy's (scaler switches,
+            the reward multiplier, ...); a name of ``_D3rlpyConfig`` replaces its default in
+            place (CQL's three hidden layers).
+        doc: the settings class's docstring (where every value comes from).
     """
 
-    actor_learning_rate: float = 3e-4
-    critic_learning_rate: float = 3e-4
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
-    n_critics: int = 2
-    target_smoothing_sigma: float = 0.2
-    target_smoothing_clip: float = 0.5
-    alpha: float = 2.5
-    update_actor_interval: int = 2
-    standardize_observations: bool = True
+    name: str
+    algo_config: str
+    fields: tuple[str, ...]
+    script: dict[str, Any]
+    own: tuple[tuple[str, type, Any], ...]
+    doc: str
+
+    def __post_init__(self) -> None:
+        stray = sorted(set(self.script) - set(self.fields))
+        if stray:
+            raise ValueError(f"{self.name}: script values {stray} are not among its fields")
+        own = [name for name, _, _ in self.own]
+        if len(set(self.fields) | set(own)) != len(self.fields) + len(own):
+            raise ValueError(f"{self.name}: a field is named twice in fields and own")
+
+    def build(self) -> type:
+        """The frozen settings dataclass (imports d3rlpy)."""
+        import d3rlpy
+        import d3rlpy.algos
+
+        algo = getattr(d3rlpy.algos, self.algo_config, None)
+        theirs = {f.name: f for f in dataclasses.fields(algo)} if algo is not None else {}
+        unknown = [n for n in self.fields if n not in theirs
+                   or theirs[n].default is dataclasses.MISSING]
+        if unknown:
+            raise BenchError(f"d3rlpy {d3rlpy.__version__}'s {self.algo_config} lacks the "
+                             f"field(s) {unknown} with plain defaults that {self.name} "
+                             "follows; install d3rlpy 2.6.1 (pip install d3rlpy==2.6.1)")
+        hints = typing.get_type_hints(algo)
+        rows: list[tuple[str, Any, Any]] = []
+        for name in self.fields:
+            default = self.script.get(name, theirs[name].default)
+            rows.append((name, hints[name], dataclasses.field(default=default)))
+        rows += [(name, hint, dataclasses.field(default=default))
+                 for name, hint, default in self.own]
+        return dataclasses.make_dataclass(
+            self.name, rows, bases=(_D3rlpyConfig,), frozen=True,
+            namespace={"__module__": __name__, "__doc__": self.doc})
 
 
-@dataclass(frozen=True)
-class IQLSettings(_D3rlpyConfig):
-    """Implicit Q-Learning (Kostrikov et al. 2022).
+#: the observation-scaler switch, off (only TD3+BC's script standardises observations)
+_NO_SCALER = ("standardize_observations", bool, False)
+
+TD3PLUSBC_SPEC = SettingsSpec(
+    "TD3PlusBCSettings", "TD3PlusBCConfig",
+    fields=("actor_learning_rate", "critic_learning_rate", "batch_size", "gamma", "tau",
+            "n_critics", "target_smoothing_sigma", "target_smoothing_clip", "alpha",
+            "update_actor_interval"),
+    # d3rlpy reproductions/offline/td3_plus_bc.py (2.x), which also passes
+    # StandardObservationScaler (standardize_observations below) and n_steps=500000
+    script={"actor_learning_rate": 3e-4, "critic_learning_rate": 3e-4, "batch_size": 256,
+            "target_smoothing_sigma": 0.2, "target_smoothing_clip": 0.5, "alpha": 2.5,
+            "update_actor_interval": 2},
+    own=(("standardize_observations", bool, True),),
+    doc="""TD3+BC (Fujimoto & Gu 2021).
+
+    Every value d3rlpy's ``reproductions/offline/td3_plus_bc.py`` (2.x) sets: actor and
+    critic learning rates 3e-4, batch 256, target smoothing sigma 0.2 / clip 0.5, alpha 2.5,
+    actor update every 2 critic updates, ``StandardObservationScaler``, 500,000 steps.
+    gamma, tau and the two critics are TD3PlusBCConfig defaults of d3rlpy 2.6.1 (the script
+    leaves them), as is the 256-256 encoder.
+    """)
+
+IQL_SPEC = SettingsSpec(
+    "IQLSettings", "IQLConfig",
+    fields=("actor_learning_rate", "critic_learning_rate", "batch_size", "gamma", "tau",
+            "n_critics", "expectile", "weight_temp", "max_weight"),
+    # d3rlpy reproductions/offline/iql.py (2.x); its reward scaler and cosine schedule are
+    # the own fields reward_multiplier and cosine_actor_lr
+    script={"actor_learning_rate": 3e-4, "critic_learning_rate": 3e-4, "batch_size": 256,
+            "expectile": 0.7, "weight_temp": 3.0, "max_weight": 100.0},
+    own=(("reward_multiplier", float, 1000.0), ("cosine_actor_lr", bool, True), _NO_SCALER),
+    doc="""Implicit Q-Learning (Kostrikov et al. 2022).
 
     From d3rlpy's ``reproductions/offline/iql.py`` (2.x): actor and critic learning rates
     3e-4, batch 256, expectile 0.7, weight temperature 3.0, max weight 100, rewards scaled by
@@ -111,25 +192,21 @@ class IQLSettings(_D3rlpyConfig):
     That script does *not* standardise observations (neither does the IQL paper's code), so
     ``standardize_observations`` defaults to False here; set it True to standardise with
     ``StandardObservationScaler`` like TD3+BC.
-    """
+    """)
 
-    actor_learning_rate: float = 3e-4
-    critic_learning_rate: float = 3e-4
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
-    n_critics: int = 2
-    expectile: float = 0.7
-    weight_temp: float = 3.0
-    max_weight: float = 100.0
-    reward_multiplier: float = 1000.0
-    cosine_actor_lr: bool = True
-    standardize_observations: bool = False
-
-
-@dataclass(frozen=True)
-class CQLSettings(_D3rlpyConfig):
-    """Conservative Q-Learning (Kumar et al. 2020), continuous actions (SAC-based).
+CQL_SPEC = SettingsSpec(
+    "CQLSettings", "CQLConfig",
+    fields=("actor_learning_rate", "critic_learning_rate", "temp_learning_rate",
+            "alpha_learning_rate", "batch_size", "gamma", "tau", "n_critics",
+            "initial_temperature", "initial_alpha", "alpha_threshold", "conservative_weight",
+            "n_action_samples"),
+    # d3rlpy reproductions/offline/cql.py (2.x, the fixed-weight version): conservative
+    # weight 10.0 for D4RL's medium datasets and 5.0 for every other one (ours: 5.0)
+    script={"actor_learning_rate": 1e-4, "critic_learning_rate": 3e-4,
+            "temp_learning_rate": 1e-4, "alpha_learning_rate": 0.0, "batch_size": 256,
+            "conservative_weight": 5.0, "n_action_samples": 10},
+    own=(("hidden_units", tuple[int, ...], (256, 256, 256)), _NO_SCALER),
+    doc="""Conservative Q-Learning (Kumar et al. 2020), continuous actions (SAC-based).
 
     From d3rlpy's ``reproductions/offline/cql.py`` (2.x): actor lr 1e-4, critic lr 3e-4,
     temperature lr 1e-4, three hidden layers of 256 for actor and critic, batch 256, 10
@@ -137,61 +214,43 @@ class CQLSettings(_D3rlpyConfig):
     Lagrangian alpha stays at its initial 1.0) and ``conservative_weight`` 10.0 for the D4RL
     ``medium`` datasets, 5.0 for every other one.  Our noisy-expert data is not a ``medium``
     dataset, so 5.0 (also CQLConfig's default).  No observation scaler (the script uses none).
-    d3rlpy's history holds two 2.x versions of this script; the other uses 256-256 layers and
-    a Lagrangian alpha (lr 3e-4, threshold 10, initial e); the fixed-weight one is used here
-    because later forks of d3rlpy's scripts carry it (the newest seen).  CQL costs ~130 ms
-    per step on one CPU core here, so 500,000 steps take ~18 hours per cell.
-    """
+    The other values are CQLConfig defaults of d3rlpy 2.6.1.  d3rlpy's history holds two 2.x
+    versions of this script; the other uses 256-256 layers and a Lagrangian alpha (lr 3e-4,
+    threshold 10, initial e); the fixed-weight one is used here because later forks of
+    d3rlpy's scripts carry it (the newest seen).  CQL costs ~130 ms per step on one CPU core
+    here, so 500,000 steps take ~18 hours per cell.
+    """)
 
-    hidden_units: tuple[int, ...] = (256, 256, 256)
-    actor_learning_rate: float = 1e-4
-    critic_learning_rate: float = 3e-4
-    temp_learning_rate: float = 1e-4
-    alpha_learning_rate: float = 0.0
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
-    n_critics: int = 2
-    initial_temperature: float = 1.0
-    initial_alpha: float = 1.0
-    alpha_threshold: float = 10.0
-    conservative_weight: float = 5.0
-    n_action_samples: int = 10
-    standardize_observations: bool = False
-
-
-@dataclass(frozen=True)
-class BCSettings(_D3rlpyConfig):
-    """d3rlpy's BC (deterministic policy, mean-squared error).
+BC_SPEC = SettingsSpec(
+    "BCSettings", "BCConfig",
+    fields=("learning_rate", "batch_size", "policy_type"),
+    script={},  # d3rlpy ships no BC reproduction script
+    own=(_NO_SCALER,),
+    doc="""d3rlpy's BC (deterministic policy, mean-squared error).
 
     d3rlpy ships no BC reproduction script, so these are BCConfig defaults of d3rlpy 2.6.1:
     learning rate 1e-3, batch 100, deterministic policy, 256-256 encoder, no observation
     scaler.  (This project's own plain BC is ``bc-single``; ``bc-clean`` is the oracle.)
-    """
+    """)
 
-    learning_rate: float = 1e-3
-    batch_size: int = 100
-    policy_type: str = "deterministic"
-    standardize_observations: bool = False
-
-
-@dataclass(frozen=True)
-class DiscreteBCSettings(_D3rlpyConfig):
-    """d3rlpy's DiscreteBC (cross-entropy with an L2 penalty ``beta`` on the logits).
+DISCRETE_BC_SPEC = SettingsSpec(
+    "DiscreteBCSettings", "DiscreteBCConfig",
+    fields=("learning_rate", "batch_size", "beta"),
+    script={},  # no reproduction script
+    own=(_NO_SCALER,),
+    doc="""d3rlpy's DiscreteBC (cross-entropy with an L2 penalty ``beta`` on the logits).
 
     No reproduction script exists; DiscreteBCConfig defaults of d3rlpy 2.6.1: learning rate
     1e-3, batch 100, beta 0.5, 256-256 encoder, no observation scaler.
-    """
+    """)
 
-    learning_rate: float = 1e-3
-    batch_size: int = 100
-    beta: float = 0.5
-    standardize_observations: bool = False
-
-
-@dataclass(frozen=True)
-class DiscreteCQLSettings(_D3rlpyConfig):
-    """DiscreteCQL (Double DQN + the CQL(H) penalty).
+DISCRETE_CQL_SPEC = SettingsSpec(
+    "DiscreteCQLSettings", "DiscreteCQLConfig",
+    fields=("learning_rate", "batch_size", "gamma", "n_critics", "target_update_interval",
+            "alpha"),
+    script={},  # the only script is Atari's, which does not transfer (see the docstring)
+    own=(_NO_SCALER,),
+    doc="""DiscreteCQL (Double DQN + the CQL(H) penalty).
 
     d3rlpy's only DiscreteCQL reproduction is Atari (pixel scaler, 4-frame stack, 200-quantile
     QR head, reward clipping, lr 5e-5, alpha 4.0, target update every 2,000 steps), which
@@ -200,15 +259,37 @@ class DiscreteCQLSettings(_D3rlpyConfig):
     mean Q-function, target network copied every 8,000 steps, alpha 1.0, 256-256 encoder.
     With the ``quick`` profile's 20,000 steps the target network is copied only twice;
     override ``target_update_interval`` for short runs.
-    """
+    """)
 
-    learning_rate: float = 6.25e-5
-    batch_size: int = 32
-    gamma: float = 0.99
-    n_critics: int = 1
-    target_update_interval: int = 8000
-    alpha: float = 1.0
-    standardize_observations: bool = False
+SPECS: dict[str, SettingsSpec] = {s.name: s for s in (
+    TD3PLUSBC_SPEC, IQL_SPEC, CQL_SPEC, BC_SPEC, DISCRETE_BC_SPEC, DISCRETE_CQL_SPEC)}
+_BUILT: dict[str, type] = {}
+
+
+def settings_class(name: str) -> type:
+    """The settings class ``name`` (a key of :data:`SPECS`), built once."""
+    if name not in _BUILT:
+        _BUILT[name] = SPECS[name].build()
+    return _BUILT[name]
+
+
+def __getattr__(name: str) -> Any:
+    # ``from baselines.offline_rl import TD3PlusBCSettings`` (and unpickling) build on demand
+    if name in SPECS:
+        return settings_class(name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class LazySettings:
+    """A reference's ``Config``: its settings class, built from d3rlpy's config class on first
+    use.  Importing d3rlpy takes seconds and prints gym's deprecation notice, so listing the
+    methods (which imports this module) must not do it."""
+
+    def __init__(self, spec: SettingsSpec) -> None:
+        self.spec = spec
+
+    def __get__(self, obj: Any, owner: type | None = None) -> type:
+        return settings_class(self.spec.name)
 
 
 class D3rlpyPolicy:
@@ -399,7 +480,7 @@ class _D3rlpyReference(Method):
 class TD3PlusBC(_D3rlpyReference):
     name = "td3bc"
     description = "reference (true rewards): d3rlpy TD3+BC, alpha 2.5, standardised obs"
-    Config: ClassVar[type] = TD3PlusBCSettings
+    Config = LazySettings(TD3PLUSBC_SPEC)
     other_kind_method = "discrete-cql"
     algo_config = "TD3PlusBCConfig"
     encoders = ("actor_encoder_factory", "critic_encoder_factory")
@@ -409,7 +490,7 @@ class TD3PlusBC(_D3rlpyReference):
 class IQL(_D3rlpyReference):
     name = "iql"
     description = "reference (true rewards): d3rlpy IQL, expectile 0.7, temperature 3.0"
-    Config: ClassVar[type] = IQLSettings
+    Config = LazySettings(IQL_SPEC)
     other_kind_method = "discrete-cql"
     algo_config = "IQLConfig"
     encoders = ("actor_encoder_factory", "critic_encoder_factory", "value_encoder_factory")
@@ -431,7 +512,6 @@ class IQL(_D3rlpyReference):
 
     def extra_config(self, dataset: Any) -> dict[str, Any]:
         return {"reward_scaler": self.reward_scaler(dataset)}
-
 
     def before_training(self, algo: Any, dataset: Any) -> Any:
         """Cosine-anneal the actor's learning rate over the run, as the reproduction does.
@@ -455,7 +535,7 @@ class CQL(_D3rlpyReference):
     name = "cql"
     seconds_per_step: ClassVar[float] = 0.130
     description = "reference (true rewards): d3rlpy CQL (continuous), conservative weight 5"
-    Config: ClassVar[type] = CQLSettings
+    Config = LazySettings(CQL_SPEC)
     other_kind_method = "discrete-cql"
     algo_config = "CQLConfig"
     encoders = ("actor_encoder_factory", "critic_encoder_factory")
@@ -466,7 +546,7 @@ class D3rlpyBC(_D3rlpyReference):
     name = "d3rlpy-bc"
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS})  # BC ignores rewards
     description = "reference: d3rlpy BC (deterministic, MSE) with its default settings"
-    Config: ClassVar[type] = BCSettings
+    Config = LazySettings(BC_SPEC)
     other_kind_method = "discrete-bc"
     algo_config = "BCConfig"
 
@@ -476,7 +556,7 @@ class DiscreteBC(_D3rlpyReference):
     name = "discrete-bc"
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS})  # BC ignores rewards
     description = "reference: d3rlpy DiscreteBC with its default settings (discrete tasks)"
-    Config: ClassVar[type] = DiscreteBCSettings
+    Config = LazySettings(DISCRETE_BC_SPEC)
     discrete_actions = True
     other_kind_method = "d3rlpy-bc"
     algo_config = "DiscreteBCConfig"
@@ -486,7 +566,7 @@ class DiscreteBC(_D3rlpyReference):
 class DiscreteCQL(_D3rlpyReference):
     name = "discrete-cql"
     description = "reference (true rewards): d3rlpy DiscreteCQL, alpha 1 (discrete tasks)"
-    Config: ClassVar[type] = DiscreteCQLSettings
+    Config = LazySettings(DISCRETE_CQL_SPEC)
     discrete_actions = True
     other_kind_method = "cql (or td3bc / iql)"
     algo_config = "DiscreteCQLConfig"

@@ -134,6 +134,45 @@ def test_profiles_set_the_gradient_steps():
     assert type(cfg).from_dict(cfg.to_dict()) == cfg  # the record's config round-trips
 
 
+def test_settings_are_d3rlpys_config_fields_with_the_scripts_values():
+    import d3rlpy.algos
+
+    from baselines.offline_rl import SPECS, settings_class
+
+    load_methods()
+    for name in ("td3bc", "iql", "cql", "d3rlpy-bc", "discrete-bc", "discrete-cql"):
+        cls = get_method(name)
+        settings = cls.Config
+        spec = SPECS[settings.__name__]
+        assert settings is settings_class(spec.name) and spec.algo_config == cls.algo_config
+        algo = getattr(d3rlpy.algos, spec.algo_config)
+        theirs = {f.name: f for f in dataclasses.fields(algo)}
+        mine = settings()
+        for field in spec.fields:
+            want = spec.script.get(field, theirs[field].default)
+            assert getattr(mine, field) == want, (name, field)
+            assert type(getattr(mine, field)) is type(want), (name, field)
+        # the record holds the base fields, the d3rlpy ones in order, then the project's own
+        base = [f.name for f in dataclasses.fields(settings)][:3]
+        assert base == ["grad_steps", "hidden_units", "device"]
+        rest = [f.name for f in dataclasses.fields(settings)][3:]
+        assert rest == list(spec.fields) + [n for n, _, _ in spec.own if n not in base]
+    assert get_method("cql").Config().alpha_learning_rate == 0.0  # the script's, not d3rlpy's
+    assert d3rlpy.algos.CQLConfig().alpha_learning_rate == 1e-4
+
+
+def test_listing_the_methods_does_not_import_d3rlpy():
+    import subprocess
+    import sys
+
+    code = ("import sys; from bench.harness.methods import load_methods; reg = load_methods(); "
+            "[reg.spec(n) for n in reg]; print('d3rlpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=REPO, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
 def test_discrete_references_end_to_end(discrete_records):
     recs, _ = discrete_records
     _check_ok(recs["DiscreteBC"], 5)
