@@ -66,6 +66,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
             "n_pairs": int(r.n_pairs), "seed": int(r.seed), "status": r.status,
             "score": sto if used == "stochastic" else det, "acting": used,
             "episode_scores": _episode_scores(r, used),
+            "machine": _machine(r),
             "score_deterministic": det, "score_stochastic": sto,
             "x_distance": float(np.mean(xs)) if xs else float("nan"),
             "stand_still": _float((r.episodes or {}).get("stand_still_normalized")),
@@ -83,8 +84,15 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
                "n_pairs", "seed", "status", "score", "acting", "score_deterministic",
                "score_stochastic", "x_distance", "stand_still", "n_episodes", "given", "dataset_id",
                "demonstrator_normalized", *_COMPUTE, "created", "git_commit", "config_key",
-               "error_type", "error_message", "episode_scores"]
+               "error_type", "error_message", "episode_scores", "machine"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _machine(r: ResultRecord) -> str:
+    """"CPU model / torch CPU capability" of the record's fit, "" for records made before
+    records kept it."""
+    m = r.machine or {}
+    return f"{m.get('cpu', '?')} / {m.get('torch_cpu_capability', '?')}" if m else ""
 
 
 def _episode_scores(r: ResultRecord, used: str) -> tuple[float, ...]:

@@ -166,6 +166,16 @@ def _summary(report: Report) -> list[str]:
                      + (f" (+{len(commits) - 4} more)" if len(commits) > 4 else ""))
     if created:
         lines.append(f"created: {created[0]} .. {created[-1]}")
+    machines = sorted({m for m in cells["machine"] if m})
+    unknown = int((cells["machine"] == "").sum())
+    if len(machines) > 1 or (machines and unknown):
+        lines.append(f"records from more than one kind of machine: {'; '.join(machines)}"
+                     + (f"; {unknown} record(s) made before records named their machine"
+                        if unknown else "")
+                     + " (compare them within the seeds-and-episodes intervals; docs/"
+                       "reproducibility.md)")
+    elif machines:
+        lines.append(f"machine: {machines[0]}")
     return lines + report.notes
 
 

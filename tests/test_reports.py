@@ -494,3 +494,19 @@ def test_seeds_episodes_interval_brackets_the_mean_and_widens_with_episode_sprea
     lo2, hi2 = seeds_episodes_interval([(0.2, 0.2), (0.8, 0.8)])
     assert (lo2, hi2) == (0.2, 0.8)
     assert np.isnan(seeds_episodes_interval([])[0])
+
+
+def test_report_says_when_records_come_from_several_kinds_of_machine(tmp_path):
+    """Two records of one setting fitted on different CPUs: the summary names both."""
+    from bench.harness.records import ResultRecord, write_record
+    from reports.report import _summary, build_report
+
+    (tmp_path / "records").mkdir()
+    for seed, cpu in ((0, "CPU A"), (1, "CPU B")):
+        write_record(ResultRecord(
+            cell_id=f"c{seed}", suite="s", profile="quick", method="bc-single", label="BC",
+            kind="imitation", task="Hopper-v4", noise="uniform", eps=0.1, n_pairs=10,
+            seed=seed, status="ok", returns=[1.0], normalized=[0.5],
+            machine={"cpu": cpu, "torch_cpu_capability": "AVX2"}), tmp_path / "records")
+    text = "\n".join(_summary(build_report(tmp_path, reps=10)))
+    assert "more than one kind of machine: CPU A / AVX2; CPU B / AVX2" in text
