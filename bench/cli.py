@@ -14,6 +14,11 @@ import math
 import sys
 import traceback
 from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from bench.harness.runner import RunPlan
 
 ISSUES_HINT = "this is a bug in noisy-il-bench, not a problem with your input; please report it"
 
@@ -174,12 +179,36 @@ def _cmd_perf(args: argparse.Namespace) -> None:
 def _cmd_run(args: argparse.Namespace) -> None:
     from bench.harness import runner
 
-    results = runner.main(args)
-    if results is not None and not args.no_report:
-        write_suite_report(results)
+    options = runner.RunOptions(
+        suite=args.suite, profile=args.profile, sets=tuple(args.set), filter=args.filter,
+        executor=args.executor, jobs=args.jobs, ray_address=args.ray_address,
+        results=args.results, dry_run=args.dry_run, rerun_stale=args.rerun_stale)
+    plan = runner.main(options)
+    if options.dry_run:
+        for line in dry_run_lines(plan):
+            print(line)
+    elif not args.no_report:
+        write_suite_report(plan.results)
 
 
-def write_suite_report(results) -> None:
+def dry_run_lines(plan: RunPlan) -> list[str]:
+    """What ``bench run --dry-run`` prints of a :class:`~bench.harness.runner.RunPlan`: the
+    cells, one a line, then the estimate of their cost and where its rates come from."""
+    est = plan.estimate
+    lines = [f"suite {plan.suite}, profile {plan.profile.name}: {len(plan.cells)} cells"]
+    for c in plan.cells:
+        flag = "  (method not registered)" if c.method in plan.unregistered else ""
+        eps = c.dataset.eps_label
+        lines.append(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} "
+                     f"N={c.n_pairs:<7} seed={c.seed}{flag}")
+    lines.append(f"estimate: ~{est.cpu_hours:.2f} CPU-hours on one core "
+                 f"({est.train_hours:.2f} h training, {est.eval_hours:.2f} h evaluation of "
+                 f"about {est.eval_env_steps:.3g} env steps, {est.build_hours:.2f} h "
+                 f"building datasets); {plan.rates}")
+    return lines
+
+
+def write_suite_report(results: str | Path) -> None:
     """The Markdown report of a results folder, stale records left out (after a run)."""
     import reports
     from bench.harness.definition import stale_in_folder
@@ -195,9 +224,11 @@ def _cmd_report(args: argparse.Namespace) -> None:
     from bench.harness.suites import report_acting
     from reports import cli as report_cli
 
-    args.stale = stale_in_folder(report_cli.resolve_results(args.results))
-    args.acting_of = report_acting
-    report_cli.main(args)
+    results = report_cli.resolve_results(args.results)
+    report_cli.main(report_cli.ReportOptions(
+        results=results, format=args.format, out=args.out, figures=not args.no_figures,
+        stale=stale_in_folder(results), include_stale=args.include_stale, acting=args.acting,
+        acting_of=report_acting))
 
 
 def build_parser() -> argparse.ArgumentParser:

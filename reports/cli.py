@@ -6,10 +6,12 @@ Errors are raised as ``ValueError`` subclasses (:class:`~reports.report.ReportEr
 
 from __future__ import annotations
 
-import argparse
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
-from reports.report import ReportError, write_report
+from reports.aggregate import ACTING
+from reports.report import ReportError, report_formats, write_report
 
 DEFAULT_RESULTS = Path("results")
 
@@ -43,26 +45,54 @@ def resolve_results(results: str | Path | None, root: Path = DEFAULT_RESULTS) ->
                       f"`bench report {suites[0]}`")
 
 
-def main(args: argparse.Namespace) -> Path:
-    """Run ``bench report`` for parsed ``args`` (.results, .format, .out, .no_figures).
+@dataclass(frozen=True)
+class ReportOptions:
+    """What one ``bench report`` is asked to do (the command line builds it from its arguments).
 
-    Optional: ``.stale`` ({cell id: reason}, computed by the caller from today's cell
-    definitions), ``.include_stale``, ``.acting`` and ``.acting_of`` (see
-    :func:`reports.report.build_report`).
-
-    An optional ``.reps`` sets the bootstrap replications of the IQM intervals (default 2000).
-
-    Prints and returns the path of the written report.
+    Attributes:
+        results: the results folder; None picks the one suite folder under ``results/``
+            (:func:`resolve_results`).
+        format: ``"md"``, ``"latex"`` or ``"csv"``.
+        out: where to write the report; None for ``<results>/report``.
+        figures: draw the figures.
+        reps: bootstrap replications of the IQM intervals.
+        stale: {cell id: reason} of the stale records, computed by the caller from today's cell
+            definitions; None when none were looked for.
+        include_stale: keep stale records in the tables, marked.
+        acting: the score tabulated (see :func:`reports.report.build_report`).
+        acting_of: ``(profile, task) -> protocol`` for ``acting="profile"``.
     """
-    results = resolve_results(getattr(args, "results", None))
-    out = getattr(args, "out", None)
-    path = write_report(results, formats=(getattr(args, "format", None) or "md",),
-                        figures=not getattr(args, "no_figures", False),
-                        out_dir=Path(out) if out else None,
-                        reps=int(getattr(args, "reps", None) or 2000),
-                        stale=getattr(args, "stale", None),
-                        include_stale=bool(getattr(args, "include_stale", False)),
-                        acting=getattr(args, "acting", None) or "profile",
-                        acting_of=getattr(args, "acting_of", None))
+
+    results: Path | None = None
+    format: str = "md"
+    out: Path | None = None
+    figures: bool = True
+    reps: int = 2000
+    stale: Mapping[str, str] | None = None
+    include_stale: bool = False
+    acting: str = "profile"
+    acting_of: Callable[[str, str], str] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("results", "out"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, Path(value))
+        report_formats(self.format)
+        if self.acting not in ACTING:
+            raise ReportError(f"unknown acting protocol {self.acting!r}; use one of "
+                              f"{', '.join(ACTING)}")
+        if self.reps < 1:
+            raise ReportError(f"reps must be a positive number of bootstrap replications, "
+                              f"got {self.reps}")
+
+
+def main(options: ReportOptions) -> Path:
+    """Run ``bench report`` for ``options``; prints and returns the path of the written report."""
+    path = write_report(resolve_results(options.results), formats=(options.format,),
+                        figures=options.figures, out_dir=options.out, reps=options.reps,
+                        stale=dict(options.stale) if options.stale is not None else None,
+                        include_stale=options.include_stale, acting=options.acting,
+                        acting_of=options.acting_of)
     print(path)
     return path

@@ -206,7 +206,9 @@ def render_latex(report: Report, figures: dict[str, list[FigureFile]], out_dir: 
     return "\n".join(parts) + "\n"
 
 
-def _formats(formats: Sequence[str] | str) -> list[str]:
+def report_formats(formats: Sequence[str] | str) -> list[str]:
+    """The report files ``formats`` asks for ("md", "latex", "csv" or an alias), each once;
+    a one-line :class:`ReportError` for an unknown or empty one."""
     items = [formats] if isinstance(formats, str) else list(formats)
     out = []
     for f in items:
@@ -239,7 +241,7 @@ def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: b
 
     Every file is written through a temporary file and a rename.
     """
-    names = _formats(formats)
+    names = report_formats(formats)
     results_dir = Path(results_dir)
     report = build_report(results_dir, reps=reps, seed=seed, stale=stale,
                           include_stale=include_stale, acting=acting,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -34,11 +33,11 @@ from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _args(**kw) -> argparse.Namespace:
+def _args(**kw) -> runner.RunOptions:
     base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
-                filter=None, results=None, dry_run=False, no_report=True)
+                filter=None, results=None, dry_run=False)
     base.update(kw)
-    return argparse.Namespace(**base)
+    return runner.RunOptions(**base)
 
 
 def _cli(*args, timeout=600):
@@ -188,7 +187,7 @@ def test_smoke_suite_end_to_end_and_resume(tmp_path):
     t0 = time.time()
     from bench.cli import write_suite_report
 
-    write_suite_report(runner.main(_args(results=str(tmp_path))))
+    write_suite_report(runner.main(_args(results=str(tmp_path))).results)
     recs = read_records(tmp_path)
     assert len(recs) == 3 and all(r.status == "ok" for r in recs)
     assert {r.label for r in recs} == {"BC-Single", "BC-Ensemble", "BCND"}

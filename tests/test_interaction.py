@@ -447,11 +447,11 @@ def test_fits_repeat_under_a_seed(name, cartpole_ds):
 # end to end through the harness
 
 
-def _args(**kw) -> argparse.Namespace:
+def _args(**kw) -> runner.RunOptions:
     base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
-                filter=None, results=None, dry_run=False, no_report=True)
+                filter=None, results=None, dry_run=False)
     base.update(kw)
-    return argparse.Namespace(**base)
+    return runner.RunOptions(**base)
 
 
 def _run_suite(task: str, tmp_path, n_pairs: int):

@@ -43,8 +43,10 @@ def _layer(module: str) -> str:
     return best
 
 
-def project_imports() -> list[tuple[str, str, int]]:
-    """(importing module, imported project module, line) for every import in the packages."""
+def all_imports() -> list[tuple[str, str, int]]:
+    """(importing module, imported module, line) for every absolute import in the packages,
+    project or not; ``from m import a`` also gives ``m.a`` where ``m`` is a package or a
+    top-level module (``a`` may be a module); relative imports appear as a marker."""
     out = []
     for pkg in PACKAGES:
         for path in sorted((REPO / pkg).rglob("*.py")):
@@ -59,10 +61,14 @@ def project_imports() -> list[tuple[str, str, int]]:
                     targets = [node.module]
                     if node.module in PACKAGES or node.module.count(".") == 1:
                         targets += [f"{node.module}.{a.name}" for a in node.names]
-                for t in targets:
-                    if t.split(".")[0] in PACKAGES:
-                        out.append((me, t, node.lineno))
+                out += [(me, t, node.lineno) for t in targets]
     return out
+
+
+def project_imports() -> list[tuple[str, str, int]]:
+    """(importing module, imported project module, line) for every import in the packages."""
+    return [(me, t, line) for me, t, line in all_imports()
+            if t.startswith("(relative import") or t.split(".")[0] in PACKAGES]
 
 
 def _is_module(name: str) -> bool:
@@ -92,6 +98,14 @@ def test_the_rules_see_every_module():
     assert not unplaced
     flat = sorted(p.name for p in (REPO / "bench").glob("*.py"))
     assert flat == ["__init__.py", "catalog.py", "cli.py"]  # everything else lives in a layer
+
+
+def test_harness_and_reports_never_see_the_command_line():
+    """The command line turns its arguments into typed options (``RunOptions``,
+    ``ReportOptions``); the harness and the reports never see argparse."""
+    bad = [f"{me}:{line} imports {target}" for me, target, line in all_imports()
+           if _layer(me) in ("bench.harness", "reports") and target.split(".")[0] == "argparse"]
+    assert not bad, "argparse outside the command line:\n" + "\n".join(bad)
 
 
 @pytest.mark.parametrize("statement, forbidden", [

@@ -6,7 +6,6 @@ datasets (N = 300) with a handful of gradient steps, so the file stays around a 
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 
@@ -28,10 +27,10 @@ needs_hopper = pytest.mark.skipif(
                              "no Hopper dataset can be built; rerun once it is exported")
 
 
-def _args(suite: str, results: Path) -> argparse.Namespace:
-    return argparse.Namespace(suite=suite, profile=None, executor="local", jobs=1,
-                              ray_address=None, filter=None, results=str(results),
-                              dry_run=False, no_report=True)
+def _args(suite: str, results: Path) -> runner.RunOptions:
+    return runner.RunOptions(suite=suite, profile=None, executor="local", jobs=1,
+                             ray_address=None, filter=None, results=str(results),
+                             dry_run=False)
 
 
 class _SpyBCND:

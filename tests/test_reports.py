@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
@@ -16,8 +15,8 @@ from scipy.stats import trim_mean
 
 from bench.harness.records import RecordError, ResultRecord, write_record
 from reports import aggregate, paper, tables, write_report
+from reports.cli import ReportOptions, resolve_results
 from reports.cli import main as cli_main
-from reports.cli import resolve_results
 from reports.report import ReportError, build_report
 
 REPS = 60  # bootstrap replications in tests (the default is 2000)
@@ -304,9 +303,9 @@ def test_errors_are_one_line(tmp_path) -> None:
 
 
 def test_cli(fig2_dir, tmp_path, monkeypatch, capsys) -> None:
-    args = argparse.Namespace(results=str(fig2_dir), format="csv", out=str(tmp_path / "o"),
-                              no_figures=True, reps=REPS)
-    path = cli_main(args)
+    options = ReportOptions(results=str(fig2_dir), format="csv", out=str(tmp_path / "o"),
+                            figures=False, reps=REPS)
+    path = cli_main(options)
     assert capsys.readouterr().out.strip() == str(path) == str(tmp_path / "o" / "report.csv")
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ReportError, match="no results/ folder"):

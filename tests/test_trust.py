@@ -3,7 +3,6 @@ bad input met as a user meets them (one ``error:`` line, exit 2, nothing half-wr
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import errno
 import hashlib
@@ -36,11 +35,11 @@ REPO = Path(__file__).resolve().parent.parent
 EXPERTS = REPO / "datasets" / "experts"
 
 
-def _args(**kw) -> argparse.Namespace:
+def _args(**kw) -> runner.RunOptions:
     base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
-                filter=None, results=None, dry_run=False, no_report=True, rerun_stale=False)
+                filter=None, results=None, dry_run=False, rerun_stale=False)
     base.update(kw)
-    return argparse.Namespace(**base)
+    return runner.RunOptions(**base)
 
 
 def _tree_digest(*roots: Path) -> dict[str, str]:

@@ -11,11 +11,12 @@ to mix it in unless ``--rerun-stale`` replaces it.  One run holds a folder at a 
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import sys
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.core.atomic import sweep_temp_files
@@ -35,6 +36,110 @@ from bench.harness.records import ResultRecord, read_record, write_record
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
 FILTER_KEYS = ("method", "label", "task", "noise", "eps", "n_pairs", "seed")
+EXECUTORS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What one ``bench run`` is asked to do (the command line builds it from its arguments).
+
+    Attributes:
+        suite: a registered suite name or the path of a TOML suite file.
+        profile: the profile to run under; None for the suite's default.
+        sets: ``METHOD.FIELD=VALUE`` config overrides
+            (:func:`~bench.harness.suite_files.apply_sets`).
+        filter: keep the cells matching this expression (:func:`parse_filter`); None keeps all.
+        executor: ``"local"`` (this process or a process pool) or ``"ray"``.
+        jobs: jobs run side by side (at least 1).
+        ray_address: an existing Ray cluster to run on (``executor="ray"``); None starts one.
+        results: the results folder; None for ``results/<suite>``.
+        dry_run: only plan: list the cells and estimate their cost, touching no files.
+        rerun_stale: recompute and replace cells whose records are stale instead of refusing.
+    """
+
+    suite: str
+    profile: str | None = None
+    sets: tuple[str, ...] = ()
+    filter: str | None = None
+    executor: str = "local"
+    jobs: int = 1
+    ray_address: str | None = None
+    results: Path | None = None
+    dry_run: bool = False
+    rerun_stale: bool = False
+
+    def __post_init__(self) -> None:
+        if isinstance(self.sets, str) or not all(isinstance(s, str) for s in self.sets):
+            raise InputError(f"sets must be METHOD.FIELD=VALUE strings, got {self.sets!r}")
+        object.__setattr__(self, "sets", tuple(self.sets))
+        if self.results is not None:
+            object.__setattr__(self, "results", Path(self.results))
+        if self.executor not in EXECUTORS:
+            raise InputError(f"unknown executor {self.executor!r}; use one of "
+                             f"{', '.join(EXECUTORS)}")
+        if self.jobs < 1:
+            raise InputError(f"--jobs must be at least 1, got {self.jobs}")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Rough one-core compute of a run's cells (:func:`estimate`)."""
+
+    train_hours: float
+    eval_env_steps: int
+    eval_hours: float
+    build_hours: float
+
+    @property
+    def cpu_hours(self) -> float:
+        """Training, evaluation and dataset builds together."""
+        return self.train_hours + self.eval_hours + self.build_hours
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Which of a run's cells its results folder already holds, read under the folder's lock.
+
+    ``pending`` holds the cells to compute, the ``stale`` ones ({cell id: reason}) among them.
+    """
+
+    done: tuple[Cell, ...]
+    pending: tuple[Cell, ...]
+    stale: Mapping[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What one ``bench run`` covers: its cells, where their records go and, for a dry run,
+    the estimate of their cost; for a real run, what was done and pending when it started.
+
+    Attributes:
+        profile: the profile the cells run under.
+        cells: every cell of the suite after ``--set`` and ``--filter``, in suite order.
+        results: the results folder.
+        unregistered: methods the cells name that no one registered.
+        estimate: the cost of the cells (dry run), else None.
+        rates: where the estimate's rates come from (dry run), else empty.
+        progress: the folder's records as the run found them (real run); None for a dry
+            run, which reads no records.
+    """
+
+    profile: Profile
+    cells: tuple[Cell, ...]
+    results: Path
+    unregistered: frozenset[str] = frozenset()
+    estimate: Estimate | None = None
+    rates: str = ""
+    progress: Progress | None = None
+
+    def __post_init__(self) -> None:
+        if not self.cells:
+            raise InputError("a run plan needs at least one cell")
+
+    @property
+    def suite(self) -> str:
+        """The suite the cells belong to."""
+        return self.cells[0].suite
 
 
 def parse_filter(expr: str):
@@ -127,7 +232,7 @@ def group_jobs(cells: list[Cell], max_batch: int = MAX_BATCH) -> list[Job]:
     return jobs
 
 
-def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
+def estimate(profile: Profile, cells: list[Cell]) -> Estimate:
     """Rough one-core compute of the cells: each method estimates its own training time;
     evaluation runs every episode twice (deterministic and sampled acting), each as long as
     the published records' episodes of the task (others: the time limit), at the task's rate
@@ -161,9 +266,8 @@ def estimate(profile: Profile, cells: list[Cell]) -> dict[str, float]:
         if sha is None or not (dataset_dir(spec.dataset_id(sha)) / SIDECAR).exists():
             build_pairs += cell.dataset.total_pairs
     build_s = build_pairs / BUILD_PAIRS_PER_S
-    return {"train_hours": train / 3600, "eval_env_steps": eval_steps,
-            "eval_hours": eval_s / 3600, "build_hours": build_s / 3600,
-            "cpu_hours": (train + eval_s + build_s) / 3600}
+    return Estimate(train_hours=train / 3600, eval_env_steps=eval_steps,
+                    eval_hours=eval_s / 3600, build_hours=build_s / 3600)
 
 
 def rates_note(cells: list[Cell]) -> str:
@@ -206,9 +310,9 @@ def stored_records(records_dir: Path) -> dict[str, ResultRecord]:
     return out
 
 
-def split_done(cells: list[Cell], profile: Profile, stored: dict[str, ResultRecord]
-               ) -> tuple[list[Cell], list[Cell], dict[str, str]]:
-    """(done, pending, {cell id: stale reason}); stale cells are among the pending ones."""
+def split_done(cells: list[Cell] | tuple[Cell, ...], profile: Profile,
+               stored: dict[str, ResultRecord]) -> Progress:
+    """Which cells ``stored`` holds finished records of; stale cells are among the pending."""
     done, pending, stale = [], [], {}
     for cell in cells:
         rec = stored.get(cell.cell_id)
@@ -221,45 +325,45 @@ def split_done(cells: list[Cell], profile: Profile, stored: dict[str, ResultReco
             pending.append(cell)
         else:
             done.append(cell)
-    return done, pending, stale
+    return Progress(tuple(done), tuple(pending), stale)
 
 
-def main(args: argparse.Namespace) -> Path | None:
-    """Entry of ``bench run`` (arguments as built by :func:`bench.cli.build_parser`).
+def _results_folder(options: RunOptions, cells: list[Cell]) -> Path:
+    return Path(options.results or Path("results") / cells[0].suite)
 
-    Returns the results folder (None for a dry run); the command line writes the report.
+
+def plan(options: RunOptions) -> RunPlan:
+    """The cells of a run and the estimate of their cost; touches no files (``--dry-run``)."""
+    profile, cells = resolve(options.suite, options.profile, options.filter, list(options.sets))
+    methods = load_methods()
+    return RunPlan(profile, tuple(cells), _results_folder(options, cells),
+                   unregistered=frozenset(c.method for c in cells if c.method not in methods),
+                   estimate=estimate(profile, cells), rates=rates_note(cells))
+
+
+def run(options: RunOptions) -> RunPlan:
+    """Run the cells of ``options`` whose records the results folder lacks (or holds stale,
+    with ``rerun_stale``), writing each record as its cell ends.
+
+    Returns the plan, its progress as the run found the folder; the command line writes
+    the report.
     """
-    profile, cells = resolve(args.suite, args.profile, args.filter, getattr(args, "set", None))
+    profile, cells = resolve(options.suite, options.profile, options.filter, list(options.sets))
     methods = load_methods()
     missing = sorted({c.method for c in cells if c.method not in methods})
-    if args.dry_run:
-        est = estimate(profile, cells)
-        print(f"suite {cells[0].suite}, profile {profile.name}: {len(cells)} cells")
-        for c in cells:
-            flag = "  (method not registered)" if c.method not in methods else ""
-            eps = c.dataset.eps_label
-            print(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} N={c.n_pairs:<7} "
-                  f"seed={c.seed}{flag}")
-        print(f"estimate: ~{est['cpu_hours']:.2f} CPU-hours on one core "
-              f"({est['train_hours']:.2f} h training, {est['eval_hours']:.2f} h evaluation of "
-              f"about {est['eval_env_steps']:.3g} env steps, {est['build_hours']:.2f} h "
-              f"building datasets); {rates_note(cells)}")
-        return None
     if missing:
         raise BenchError(f"method(s) {', '.join(missing)} are not registered yet; run the rest "
                          f"with --filter, e.g. --filter method=bcnd (see `bench list methods`)")
-    if getattr(args, "jobs", 1) < 1:
-        raise InputError(f"--jobs must be at least 1, got {args.jobs}")
-    results = Path(args.results or Path("results") / cells[0].suite)
+    results = _results_folder(options, cells)
     records_dir = _check_results_dir(results)
     with ResultsLock(results) as lock:
         if lock.removed_stale:
             held = lock.removed_stale
             print(f"removed the stale lock of pid {held.get('pid')} (no longer running)")
         sweep_temp_files(records_dir, older_than_s=0)  # only this run writes here now
-        stored = stored_records(records_dir)
-        done, pending, stale = split_done(cells, profile, stored)
-        if stale and not getattr(args, "rerun_stale", False):
+        progress = split_done(cells, profile, stored_records(records_dir))
+        done, pending, stale = progress.done, progress.pending, progress.stale
+        if stale and not options.rerun_stale:
             first = next(iter(stale.values()))
             raise StaleRecordsError(
                 f"{len(stale)} of the {len(cells)} cells have stale records in {records_dir} "
@@ -270,25 +374,31 @@ def main(args: argparse.Namespace) -> Path | None:
               + (f" ({len(stale)} stale, replaced)" if stale else "") + f" -> {results}",
               flush=True)
         if pending:
-            _run_pending(args, profile, pending, records_dir)
-    return results
+            _run_pending(options, profile, list(pending), records_dir)
+    return RunPlan(profile, tuple(cells), results, progress=progress)
 
 
-def _run_pending(args, profile: Profile, pending: list[Cell], records_dir: Path) -> None:
+def main(options: RunOptions) -> RunPlan:
+    """Entry of ``bench run``: :func:`plan` for a dry run, else :func:`run`."""
+    return plan(options) if options.dry_run else run(options)
+
+
+def _run_pending(options: RunOptions, profile: Profile, pending: list[Cell],
+                 records_dir: Path) -> None:
     from tqdm import tqdm
 
     t0 = time.time()
     built = ensure_datasets(pending)
     print(f"datasets ready: {len(built)} ({time.time() - t0:.0f} s)", flush=True)
     jobs = group_jobs(pending)
-    if args.executor == "ray":
+    if options.executor == "ray":
         from bench.harness.executors import RayExecutor
 
-        executor = RayExecutor(jobs=args.jobs, address=args.ray_address)
+        executor = RayExecutor(jobs=options.jobs, address=options.ray_address)
     else:
         from bench.harness.executors import LocalExecutor
 
-        executor = LocalExecutor(jobs=args.jobs)
+        executor = LocalExecutor(jobs=options.jobs)
     failures = []
     bar = tqdm(total=len(pending), unit="cell", file=sys.stdout, dynamic_ncols=True)
     try:
