@@ -209,6 +209,36 @@ def test_smoke_suite_end_to_end_and_resume(tmp_path):
     assert time.time() - t0 < 600
 
 
+def test_a_cells_method_is_built_once_per_cell_in_a_run(tmp_path, monkeypatch):
+    """Its definition, its fit and its record all read the one method object of a cell: the
+    smoke suite's run calls each cell's ``configure`` once, as does its resume (the check
+    that the stored records still stand)."""
+    from collections import Counter
+
+    from bench.harness.methods import get_method
+
+    cells = SUITES.spec("smoke").cells(PROFILES.spec("smoke"))
+    classes = {c.method: get_method(c.method) for c in cells}
+    assert len(classes) == len(cells)  # one cell per method: a count per method is per cell
+    real = {name: cls.configure.__func__ for name, cls in classes.items()}
+    built: Counter[str] = Counter()
+
+    def counting(name):
+        def configure(cls, profile, overrides):
+            built[name] += 1
+            return real[name](cls, profile, overrides)
+        return classmethod(configure)
+
+    for name, cls in classes.items():
+        monkeypatch.setattr(cls, "configure", counting(name))
+    runner.main(_args(results=str(tmp_path)))
+    assert all(r.status == "ok" for r in read_records(tmp_path))
+    assert built == Counter({c.method: 1 for c in cells})
+    built.clear()
+    runner.main(_args(results=str(tmp_path)))  # all done: only the stale check builds them
+    assert built == Counter({c.method: 1 for c in cells})
+
+
 def test_kill_minus_nine_then_resume(tmp_path):
     """A run killed with SIGKILL after its first record resumes without loss or duplicates."""
     cmd = [sys.executable, "-m", "bench.cli", "run", "--suite", "smoke", "--no-report",

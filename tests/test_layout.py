@@ -90,6 +90,83 @@ def test_no_import_runs_against_the_layers():
     assert not bad, "imports against the layers:\n" + "\n".join(bad)
 
 
+def import_graph() -> dict[str, set[str]]:
+    """{module: the project modules it imports}, from every import statement, module-level
+    or inside a function.  ``from pkg import name`` imports the module ``pkg.name`` where
+    there is one, else ``pkg``; the parent packages Python initialises on the way are not
+    edges (else every package whose ``__init__`` imports its own modules would be a loop)."""
+    graph: dict[str, set[str]] = {}
+    for pkg in PACKAGES:
+        for path in sorted((REPO / pkg).rglob("*.py")):
+            me = _module_name(path)
+            graph.setdefault(me, set())
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    targets = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    targets = [f"{node.module}.{a.name}" if _is_module(f"{node.module}.{a.name}")
+                               else node.module for a in node.names]
+                else:
+                    continue
+                graph[me] |= {t for t in targets if t.split(".")[0] in PACKAGES and _is_module(t)}
+    return graph
+
+
+def import_cycles() -> list[list[str]]:
+    """Every cycle of the project's import graph (:func:`import_graph`), each as the list of
+    its modules: the strongly connected components of more than one module, and modules
+    importing themselves (Tarjan's algorithm, iterative)."""
+    graph = import_graph()
+    for targets in list(graph.values()):
+        for t in targets:
+            graph.setdefault(t, set())
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1 or node in graph[node]:
+                    cycles.append(sorted(component))
+    return cycles
+
+
+def test_no_import_cycles():
+    """No two project modules import each other, directly or around a loop, not even from
+    inside a function (an import hidden in a function to dodge a cycle still is one)."""
+    cycles = import_cycles()
+    assert not cycles, "import cycles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+
+
 def test_the_rules_see_every_module():
     names = {_module_name(p) for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")}
     assert {"bench.core.errors", "bench.data.datasets", "bench.harness.runner",

@@ -58,7 +58,7 @@ def test_the_readings_ablations_load(name, unregister):
 
 @pytest.mark.parametrize("path", sorted((REPO / "examples").glob("*.toml")), ids=lambda p: p.name)
 def test_every_example_defines_its_cells_under_todays_configs(path, unregister):
-    from bench.harness.jobs import make_method
+    from bench.harness.cells import make_method
     from bench.harness.suites import PROFILES
 
     suite = load_suite_file(path)
@@ -71,7 +71,7 @@ def test_every_example_defines_its_cells_under_todays_configs(path, unregister):
 
 
 def test_the_rollout_split_rows_are_table1s_rows_but_for_the_split(unregister):
-    from bench.harness.jobs import make_method
+    from bench.harness.cells import make_method
     from bench.harness.suites import PROFILES, SUITES
 
     suite = load_suite_file(REPO / "examples" / "rollout-split.toml")

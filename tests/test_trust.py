@@ -246,7 +246,7 @@ def test_promote_refuses_before_writing(experts_copy):
 
 def test_tampered_expert_is_refused_by_data_and_harness(experts_copy, own_store, capsys):
     from bench.data.tasks import get_task
-    from bench.harness.jobs import dataset_id
+    from bench.harness.cells import dataset_id
     from bench.harness.suites import SUITES
 
     task = get_task("Hopper-v4")
@@ -458,7 +458,7 @@ def test_full_disk_while_writing_a_dataset(own_store, monkeypatch):
 
 def test_dataset_that_no_longer_matches_its_checksum(own_store, tmp_path, capsys):
     from bench.data import datasets as D
-    from bench.harness.jobs import dataset_spec
+    from bench.harness.cells import dataset_spec
     from bench.harness.suites import SUITES
 
     cell = SUITES.spec("smoke").cells(PROFILES.spec("smoke"))[0]

@@ -20,7 +20,15 @@ import hashlib
 import json
 from typing import Any
 
-from bench.harness.records import ResultRecord
+from bench.core.errors import BenchError, RecordError
+from bench.core.registry import UnknownNameError
+from bench.data.datasets import SIDECAR, dataset_dir
+from bench.data.evaluation import PROTOCOL
+from bench.data.tasks import get_task
+from bench.harness.access import LABELLED_FRACTION
+from bench.harness.cells import dataset_id, make_method
+from bench.harness.methods import Info, Method, get_method, import_plugins
+from bench.harness.records import ResultRecord, read_records
 from bench.harness.suites import PROFILES, Cell, Profile
 
 
@@ -29,15 +37,15 @@ def _plain(obj: Any) -> Any:
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
-def cell_definition(cell: Cell, profile: Profile) -> dict[str, Any]:
-    """The current definition of ``cell`` under ``profile`` (cheap: builds no data)."""
-    from bench.data.evaluation import PROTOCOL
-    from bench.data.tasks import get_task
-    from bench.harness.access import LABELLED_FRACTION
-    from bench.harness.jobs import dataset_id, make_method
-    from bench.harness.methods import Info
+def cell_definition(cell: Cell, profile: Profile, method: Method | None = None
+                    ) -> dict[str, Any]:
+    """The current definition of ``cell`` under ``profile`` (cheap: builds no data).
 
-    method = make_method(cell, profile)
+    ``method`` is the cell's method (:func:`~bench.harness.cells.make_method`) where the
+    caller holds it already; by default it is built here.
+    """
+    if method is None:
+        method = make_method(cell, profile)
     given: dict[str, Any] = {}
     if Info.ENV in method.needs:
         given["env_step_budget"] = int(profile.env_steps)
@@ -87,8 +95,6 @@ def _frozen(value: Any) -> Any:
 
 def stored_checksum(ds_id: str) -> str | None:
     """The checksum in the store's sidecar of ``ds_id``, or None when it is not stored."""
-    from bench.data.datasets import SIDECAR, dataset_dir
-
     path = dataset_dir(ds_id) / SIDECAR
     try:
         return json.loads(path.read_text()).get("checksum")
@@ -108,10 +114,6 @@ def stale_reason(record: ResultRecord, current: dict[str, Any] | None = None) ->
     if used and used != record.definition.get("dataset_id"):
         return f"trained on {used}, not on the dataset its definition names"
     if current is None:
-        from bench.core.errors import BenchError
-        from bench.core.registry import UnknownNameError
-        from bench.harness.methods import import_plugins
-
         if record.profile not in PROFILES:
             return f"profile {record.profile!r} no longer exists"
         try:
@@ -133,9 +135,6 @@ def stale_reason(record: ResultRecord, current: dict[str, Any] | None = None) ->
 def _as_before_added_fields(record: ResultRecord, current: dict[str, Any]) -> dict[str, Any]:
     """``current`` without the config fields added since ``record`` was written
     (:attr:`Method.added_config_fields`) that hold the value the code had before them."""
-    from bench.core.registry import UnknownNameError
-    from bench.harness.methods import get_method
-
     try:
         added = get_method(record.method).added_config_fields
     except UnknownNameError:
@@ -160,9 +159,6 @@ def stale_records(records: list[ResultRecord]) -> dict[str, str]:
 
 def stale_in_folder(results_dir) -> dict[str, str]:
     """:func:`stale_records` of a results folder ({} when it holds no readable records)."""
-    from bench.core.errors import RecordError
-    from bench.harness.records import read_records
-
     try:
         return stale_records(read_records(results_dir))
     except RecordError:

@@ -10,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 
 from bench.core.errors import InputError
-from bench.harness.jobs import Job, dataset_id, run_job
+from bench.harness.cells import dataset_id
+from bench.harness.jobs import Job, run_job
 from bench.harness.records import ResultRecord
 
 

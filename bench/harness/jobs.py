@@ -17,15 +17,15 @@ import numpy as np
 
 from bench.core.errors import InputError, StaleRecordsError
 from bench.core.provenance import package_versions
-from bench.data.datasets import DatasetSpec, NoisyDataset, build, load
+from bench.data.datasets import NoisyDataset, build, load
 from bench.data.evaluation import EVAL_BASE_SEED, evaluate, policy_act
-from bench.data.experts import verified_expert_hash
 from bench.data.tasks import get_task
 from bench.harness.access import method_input
-from bench.harness.definition import cell_definition
+from bench.harness.cells import dataset_id, dataset_spec, make_method
+from bench.harness.definition import cell_definition, definition_sha
 from bench.harness.methods import Method, get_method, import_plugins
 from bench.harness.records import ResultRecord
-from bench.harness.suites import PROFILES, Cell, Profile
+from bench.harness.suites import PROFILES, SUITES, Cell
 
 
 @dataclass(frozen=True)
@@ -37,23 +37,6 @@ class Job:
     plugins: tuple[str, ...] = ()  # modules registering the methods (file suites' plugins)
 
 
-def dataset_spec(cell: Cell) -> DatasetSpec:
-    """The dataset a cell trains on (:attr:`Cell.dataset`)."""
-    return cell.dataset
-
-
-def dataset_id(cell: Cell) -> str:
-    """Id of the cell's dataset (depends on the shipped expert's hash)."""
-    # a missing expert, or one whose files do not match its card: one-line error
-    return dataset_spec(cell).dataset_id(verified_expert_hash(get_task(cell.task)))
-
-
-def make_method(cell: Cell, profile: Profile) -> Method:
-    """The method object with the cell's resolved config."""
-    cls = get_method(cell.method)
-    return cls(cls.configure(profile, dict(cell.overrides)))
-
-
 def rebuild_method(record: ResultRecord) -> Method:
     """The method of a stored record, with exactly the config that produced it."""
     cls = get_method(record.method)
@@ -62,8 +45,6 @@ def rebuild_method(record: ResultRecord) -> Method:
 
 def rebuild_cell(record: ResultRecord) -> Cell:
     """The cell of a stored record (rerunning it reproduces the record's dataset and fit)."""
-    from bench.harness.suites import SUITES
-
     suite = SUITES.spec(record.suite)
     for cell in suite.cells(PROFILES.spec(record.profile)):
         if cell.cell_id == record.cell_id:
@@ -82,8 +63,6 @@ def _demonstrator(ds: NoisyDataset) -> dict:
 def _record(cell: Cell, job: Job, method: Method | None, status: str,
             definition: dict | None = None, **fields) -> ResultRecord:
     if status == "ok":
-        from bench.harness.definition import definition_sha
-
         fields.update(definition=definition, definition_sha=definition_sha(definition))
     return ResultRecord(
         cell_id=cell.cell_id, suite=cell.suite, profile=cell.profile, method=cell.method,
@@ -131,15 +110,18 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
     cells = job.cells
     profile = PROFILES.spec(cells[0].profile)
     try:
-        method = make_method(cells[0], profile)
+        # each cell's method is built once, here: its definition and its record read it; the
+        # cells of a job share one config, so the first one's object trains them all
+        methods = [make_method(cell, profile) for cell in cells]
     except Exception as exc:  # noqa: BLE001 - recorded, the suite goes on
         return [_failed(c, job, None, exc) for c in cells]
+    trainer = methods[0]
     loaded, inputs, definitions = [], [], []
     try:
-        for cell in cells:
+        for cell, method in zip(cells, methods):
             # the definition is taken before any data is read, so a record always names
             # the dataset and references it was really trained and scored with
-            definition = cell_definition(cell, profile)
+            definition = cell_definition(cell, profile, method)
             ds_id = definition["dataset_id"]
             ds = (datasets or {}).get(ds_id) or load(ds_id)
             definitions.append(definition)
@@ -147,15 +129,16 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             inputs.append(method_input(ds, method.needs, seed=cell.seed,
                                        env_step_budget=profile.env_steps))
     except Exception as exc:  # noqa: BLE001
-        return [_failed(c, job, method, exc) for c in cells]
+        return [_failed(c, job, m, exc) for c, m in zip(cells, methods)]
     start = time.perf_counter()
     try:
-        fits = method.fit_many(inputs) if len(inputs) > 1 else [method.fit(inputs[0])]
+        fits = trainer.fit_many(inputs) if len(inputs) > 1 else [trainer.fit(inputs[0])]
     except Exception as exc:  # noqa: BLE001
-        return [_failed(c, job, method, exc, _demonstrator(d)) for c, d in zip(cells, loaded)]
+        return [_failed(c, job, m, exc, _demonstrator(d))
+                for c, m, d in zip(cells, methods, loaded)]
     fit_wall = (time.perf_counter() - start) / len(cells)
     records = []
-    for cell, ds, fit, definition in zip(cells, loaded, fits, definitions):
+    for cell, method, ds, fit, definition in zip(cells, methods, loaded, fits, definitions):
         task = get_task(cell.task)
         try:
             # both acting protocols on the same seeded episodes; the score is the first
@@ -164,7 +147,8 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             sto = evaluate(task, policy_act(fit.policy, deterministic=False),
                            profile.eval_episodes, base_seed=EVAL_BASE_SEED)
             eval_wall = ev.wall_s + sto.wall_s
-            if definition != cell_definition(cell, profile):  # e.g. a promote mid-run
+            # e.g. a promote mid-run (the method's config cannot change within this process)
+            if definition != cell_definition(cell, profile, method):
                 raise StaleRecordsError(f"the definition of {cell.cell_id} changed while it "
                                         "ran (expert or card replaced?); rerun the suite")
             records.append(_record(

@@ -22,6 +22,7 @@ from pathlib import Path
 from bench.core.atomic import sweep_temp_files
 from bench.core.errors import BenchError, InputError, StaleRecordsError
 from bench.core.provenance import git_commit
+from bench.harness.cells import dataset_spec
 from bench.harness.definition import cell_definition, stale_reason
 from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
@@ -243,7 +244,6 @@ def estimate(profile: Profile, cells: list[Cell]) -> Estimate:
     from bench.data.datasets import SIDECAR, dataset_dir
     from bench.data.experts import verified_expert_hash
     from bench.data.tasks import get_task
-    from bench.harness.jobs import dataset_spec
 
     methods = load_methods()
     train = sum(methods.spec(c.method).estimate_seconds(profile, c)
