@@ -15,6 +15,7 @@ import numpy as np
 from bcnd import BCND, BCNDConfig
 from bcnd.networks import train_flops_per_sample
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
+from bench.harness.suites import Cell, Profile
 
 #: for dry-run estimates only: matrix-product FLOP/s of whole paper-scale fits (fits batched 3
 #: at a time, evaluation excluded) on one core of the development machine, counted as
@@ -39,7 +40,7 @@ def _io_widths(task: str) -> tuple[int, int]:
     return int(np.prod(obs_space.shape)), n_out
 
 
-def pairs_of(cell: Any) -> int:
+def pairs_of(cell: Cell) -> int:
     """Pairs a cell trains on (all levels of pooled data)."""
     return cell.dataset.total_pairs
 
@@ -70,7 +71,7 @@ class BCFamily(Method):
         return BCNDConfig()
 
     @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> BCNDConfig:
+    def configure(cls, profile: Profile, overrides: dict[str, Any]) -> BCNDConfig:
         cfg = dataclasses.replace(cls.default_config(), epochs=profile.epochs)
         return dataclasses.replace(cfg, **overrides) if overrides else cfg
 
@@ -78,7 +79,7 @@ class BCFamily(Method):
         super().__init__(config if config is not None else self.default_config())
 
     @classmethod
-    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+    def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
         """Member-samples x FLOPs per sample at :data:`TRAIN_FLOPS_PER_S`."""
         cfg = cls.configure(profile, dict(cell.overrides))
         flops = member_samples(cfg, cls.estimated_pairs(cell)) * train_flops_per_sample(
@@ -91,7 +92,7 @@ class BCFamily(Method):
                 "fit walls)")
 
     @classmethod
-    def estimated_pairs(cls, cell: Any) -> float:
+    def estimated_pairs(cls, cell: Cell) -> float:
         """Pairs :meth:`training_pairs` will return for ``cell`` (for cost estimates)."""
         return pairs_of(cell)
 

@@ -39,6 +39,7 @@ from bench.harness.methods import (
     MethodInput,
     register_method,
 )
+from bench.harness.suites import Cell, Profile
 
 MAX_STEPS_PER_EPOCH = 10_000  # d3rlpy's default; it prints one log line per epoch
 
@@ -278,13 +279,13 @@ class _D3rlpyReference(Method):
     seconds_per_step: ClassVar[float] = 0.010
 
     @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+    def configure(cls, profile: Profile, overrides: dict[str, Any]) -> Any:
         """Defaults with ``grad_steps`` from the profile, then the cell's overrides."""
         cfg = dataclasses.replace(cls.Config(), grad_steps=int(profile.offline_steps))
         return dataclasses.replace(cfg, **overrides) if overrides else cfg
 
     @classmethod
-    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+    def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
         return cls.configure(profile, dict(cell.overrides)).grad_steps * cls.seconds_per_step
 
     @classmethod

@@ -47,6 +47,7 @@ from baselines._interaction import (
 )
 from bcnd.subnormals import subnormals_flushed
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
+from bench.harness.suites import Cell, Profile
 
 PAIRS_PAPER = 10_000
 STEPS_PAPER = 10_000
@@ -376,7 +377,7 @@ class TREX(InteractionMethod):
     REWARD_STEP_S = 0.03
 
     @classmethod
-    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+    def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
         """PPO's share as for every interaction method, plus reward learning at the measured
         per-step cost."""
         cfg = cls.configure(profile, dict(cell.overrides))

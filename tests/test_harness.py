@@ -183,6 +183,36 @@ def test_annotations_from_dataset(cartpole_ds):
         inp.make_env()
 
 
+def test_method_input_grants_by_info_and_checks_what_it_holds():
+    import gymnasium as gym
+
+    from bench.harness.methods import ConfidenceLabels, MethodInput, Pairs
+
+    obs, acts = np.zeros((4, 2), np.float32), np.zeros(4, np.int64)
+    ends = np.array([False, True, False, True])
+    pairs = Pairs(obs, acts, np.array([0, 2]), obs, ends, ~ends)
+    space = gym.spaces.Discrete(2)
+    conf = ConfidenceLabels(np.array([1.0, np.nan, 0.0, np.nan]), np.array([1, 0, 1, 0], bool))
+    data = MethodInput(space, space, seed=3,
+                       granted={Info.PAIRS: pairs, Info.CONFIDENCE: conf})
+    assert data.given == {Info.PAIRS, Info.CONFIDENCE}
+    assert data.observations is obs and data.actions is acts and data.truncations[0]
+    assert data.labelled.sum() == 2 and data.seed == 3 and data.env_step_budget == 0
+    for attr, info in [("rewards", "REWARDS"), ("ranking", "RANKING"),
+                       ("noise_flags", "NOISE_FLAGS"), ("noise_level", "NOISE_LEVEL")]:
+        with pytest.raises(InformationNotGranted,
+                           match=f"so {attr} is withheld; add Info.{info} to its `needs`"):
+            getattr(data, attr)
+    with pytest.raises(TypeError):
+        data.granted[Info.REWARDS] = np.zeros(4)  # read-only
+    with pytest.raises(TypeError, match="pairs must be granted as Pairs"):
+        MethodInput(space, space, seed=0, granted={Info.PAIRS: obs})
+    with pytest.raises(ValueError, match="unknown information"):
+        MethodInput(space, space, seed=0, granted={"gossip": obs})
+    with pytest.raises(ValueError, match="differ in length"):
+        Pairs(obs, acts[:3], np.array([0]), obs, ends, ends)
+
+
 def test_smoke_suite_end_to_end_and_resume(tmp_path):
     t0 = time.time()
     from bench.cli import write_suite_report

@@ -14,7 +14,15 @@ import pytest
 
 from bench.harness import runner
 from bench.harness.access import method_input
-from bench.harness.methods import METHODS, FitResult, Info, MethodInput, get_method, load_methods
+from bench.harness.methods import (
+    METHODS,
+    FitResult,
+    Info,
+    MethodInput,
+    Pairs,
+    get_method,
+    load_methods,
+)
 from bench.harness.records import read_records
 from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 
@@ -165,7 +173,8 @@ def test_bc_clean_trains_on_clean_pairs_only(discrete_records):
 def test_bc_clean_refuses_data_without_clean_pairs(cartpole_ds):
     cls = get_method("bc-clean")
     data = method_input(cartpole_ds, cls.needs, seed=0)
-    data = dataclasses.replace(data, _noise_flags=np.ones(cartpole_ds.n_pairs, bool))
+    data = dataclasses.replace(data, granted={**data.granted,
+                                              Info.NOISE_FLAGS: np.ones(cartpole_ds.n_pairs, bool)})
     with pytest.raises(ValueError, match="no clean pair"):
         cls(cls.configure(PROFILES.spec("smoke"), {})).fit(data)
 
@@ -229,11 +238,12 @@ def _synthetic_box_input(needs, low: float, high: float, actions: str) -> Method
     ends = np.zeros(n, bool)
     ends[ep - 1::ep] = True
     space = gym.spaces.Box(low, high, (3,), np.float32)
-    return MethodInput(given=frozenset(needs), observation_space=gym.spaces.Box(-9, 9, (5,)),
-                       action_space=space, seed=0, _observations=obs[:-1], _actions=acts,
-                       _episode_starts=np.arange(0, n, ep), _next_observations=obs[1:],
-                       _terminations=ends & (np.arange(n) < ep), _truncations=ends & (
-                           np.arange(n) >= ep), _rewards=rng.normal(size=n))
+    pairs = Pairs(observations=obs[:-1], actions=acts, episode_starts=np.arange(0, n, ep),
+                  next_observations=obs[1:], terminations=ends & (np.arange(n) < ep),
+                  truncations=ends & (np.arange(n) >= ep))
+    available = {Info.PAIRS: pairs, Info.REWARDS: rng.normal(size=n)}
+    return MethodInput(observation_space=gym.spaces.Box(-9, 9, (5,)), action_space=space,
+                       seed=0, granted={k: v for k, v in available.items() if k in needs})
 
 
 @pytest.mark.parametrize("name", ["td3bc", "iql", "cql", "d3rlpy-bc"])

@@ -8,11 +8,13 @@ eps, smaller eps ranking higher (rank 0 is best; equal eps share a rank).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from bench.data.datasets import NoisyDataset
 from bench.data.tasks import get_task
-from bench.harness.methods import Info, MethodInput
+from bench.harness.methods import ConfidenceLabels, Info, MethodInput, Pairs
 
 #: share of pairs whose confidence label is revealed (2IWIL / IC-GAIL; the references use ~20%)
 LABELLED_FRACTION = 0.2
@@ -41,25 +43,26 @@ def method_input(ds: NoisyDataset, needs: frozenset[str], *, seed: int,
     """Exactly the information in ``needs``; everything else stays withheld."""
     task = get_task(ds.spec.task)
     obs_space, act_space = task.spaces()
-    kwargs: dict = {}
+    granted: dict[str, Any] = {}
     if Info.PAIRS in needs:
-        kwargs.update(_observations=ds.observations.astype(np.float32),
-                      _actions=ds.actions.copy(), _episode_starts=ds.episode_starts.copy(),
-                      _next_observations=ds.next_observations.astype(np.float32),
-                      _terminations=ds.terminations.copy(), _truncations=ds.truncations.copy())
+        granted[Info.PAIRS] = Pairs(
+            observations=ds.observations.astype(np.float32), actions=ds.actions.copy(),
+            episode_starts=ds.episode_starts.copy(),
+            next_observations=ds.next_observations.astype(np.float32),
+            terminations=ds.terminations.copy(), truncations=ds.truncations.copy())
     if Info.REWARDS in needs:
-        kwargs["_rewards"] = ds.rewards.copy()
+        granted[Info.REWARDS] = ds.rewards.copy()
     if Info.CONFIDENCE in needs:
         rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
-        kwargs["_confidence"], kwargs["_labelled"] = confidence_labels(ds, labelled_fraction, rng)
+        granted[Info.CONFIDENCE] = ConfidenceLabels(*confidence_labels(ds, labelled_fraction, rng))
     if Info.RANKING in needs:
-        kwargs["_ranking"] = episode_ranking(ds)
+        granted[Info.RANKING] = episode_ranking(ds)
     if Info.NOISE_FLAGS in needs:
-        kwargs["_noise_flags"] = ds.nonoptimal.copy()
+        granted[Info.NOISE_FLAGS] = ds.nonoptimal.copy()
     if Info.NOISE_LEVEL in needs:
-        kwargs["_noise_level"] = ds.eps.copy()
+        granted[Info.NOISE_LEVEL] = ds.eps.copy()
     if Info.ENV in needs:
-        kwargs["_make_env"] = task.make_env
-        kwargs["env_step_budget"] = int(env_step_budget)
-    return MethodInput(given=frozenset(needs), observation_space=obs_space,
-                       action_space=act_space, seed=seed, **kwargs)
+        granted[Info.ENV] = task.make_env
+    return MethodInput(observation_space=obs_space, action_space=act_space, seed=seed,
+                       granted=granted,
+                       env_step_budget=int(env_step_budget) if Info.ENV in needs else 0)

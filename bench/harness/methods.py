@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import dataclasses
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
+from types import MappingProxyType
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import gymnasium as gym
@@ -31,6 +32,7 @@ import numpy as np
 
 from bench.core.errors import InputError
 from bench.core.registry import Registry
+from bench.harness.suites import Cell, Profile
 
 
 class Info(StrEnum):
@@ -53,54 +55,134 @@ class InformationNotGranted(AttributeError):
 
 
 @dataclass(frozen=True)
-class MethodInput:
-    """What one fit receives.  Fields outside ``given`` are withheld and raise on access."""
+class Pairs:
+    """The demonstrations' (observation, action) pairs in episode order (:attr:`Info.PAIRS`).
 
-    given: frozenset[str]
+    Attributes:
+        observations: (N, obs_dim) observations.
+        actions: (N, act_dim) or (N,) actions, as the demonstrator took them.
+        episode_starts: indices of the pairs that start an episode.
+        next_observations: the observation after each pair's step.
+        terminations, truncations: whether each step ended its episode, and how.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    episode_starts: np.ndarray
+    next_observations: np.ndarray
+    terminations: np.ndarray
+    truncations: np.ndarray
+
+    def __post_init__(self) -> None:
+        sizes = {name: len(getattr(self, name)) for name in (
+            "observations", "actions", "next_observations", "terminations", "truncations")}
+        if len(set(sizes.values())) != 1:
+            raise ValueError(f"pairs arrays differ in length: {sizes}")
+
+
+@dataclass(frozen=True)
+class ConfidenceLabels:
+    """Confidence annotations (:attr:`Info.CONFIDENCE`): ``confidence`` is 1 for a pair from
+    an eps = 0 demonstration and 0 otherwise where revealed, NaN elsewhere; ``labelled``
+    marks the revealed pairs."""
+
+    confidence: np.ndarray
+    labelled: np.ndarray
+
+    def __post_init__(self) -> None:
+        if len(self.confidence) != len(self.labelled):
+            raise ValueError(f"{len(self.confidence)} confidences but {len(self.labelled)} "
+                             "labelled flags")
+
+
+#: what each piece of information is handed over as (under its :class:`Info` key)
+GRANTED_TYPES: dict[str, type] = {
+    Info.PAIRS: Pairs, Info.REWARDS: np.ndarray, Info.CONFIDENCE: ConfidenceLabels,
+    Info.RANKING: np.ndarray, Info.NOISE_FLAGS: np.ndarray, Info.NOISE_LEVEL: np.ndarray,
+}
+
+
+class Withheld:
+    """A :class:`MethodInput` attribute reading one piece of the granted information: the
+    value under ``info`` (its attribute ``part`` where given, else the value itself), or
+    :class:`InformationNotGranted` when the method did not declare ``info``."""
+
+    def __init__(self, info: Info, part: str | None = None) -> None:
+        self.info = info
+        self.part = part
+        self.name = part or str(info)
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, data: MethodInput | None, owner: type | None = None) -> Any:
+        if data is None:
+            return self
+        value = data.granted_value(self.info, self.name)
+        return getattr(value, self.part) if self.part else value
+
+
+@dataclass(frozen=True)
+class MethodInput:
+    """What one fit receives: the spaces, the seed, and the information it declared.
+
+    ``granted`` maps each declared :class:`Info` to its value (:data:`GRANTED_TYPES`; under
+    :attr:`Info.ENV` a function making a training environment); the attributes
+    (``observations``, ``rewards``, ..., :meth:`make_env`) read it and raise
+    :class:`InformationNotGranted` for information outside it.
+    """
+
     observation_space: gym.Space
     action_space: gym.Space
     seed: int
-    _observations: np.ndarray | None = None
-    _actions: np.ndarray | None = None
-    _episode_starts: np.ndarray | None = None
-    _next_observations: np.ndarray | None = None
-    _terminations: np.ndarray | None = None
-    _truncations: np.ndarray | None = None
-    _rewards: np.ndarray | None = None
-    _confidence: np.ndarray | None = None
-    _labelled: np.ndarray | None = None
-    _ranking: np.ndarray | None = None
-    _noise_flags: np.ndarray | None = None
-    _noise_level: np.ndarray | None = None
-    _make_env: Callable[[], gym.Env] | None = None
+    granted: Mapping[str, Any] = field(default_factory=dict)
     env_step_budget: int = 0
     extras: dict[str, Any] = field(default_factory=dict)
 
-    def _get(self, info: str, attr: str):
-        if info not in self.given:
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "granted", MappingProxyType(dict(self.granted)))  # read-only
+        unknown = set(self.granted) - ALL_INFO
+        if unknown:
+            raise ValueError(f"unknown information {sorted(unknown)}; known: {sorted(ALL_INFO)}")
+        for info, value in self.granted.items():
+            want = GRANTED_TYPES.get(info)
+            ok = callable(value) if want is None else isinstance(value, want)
+            if not ok:
+                raise TypeError(f"{info} must be granted as "
+                                f"{'a callable' if want is None else want.__name__}, "
+                                f"got {type(value).__name__}")
+
+    @property
+    def given(self) -> frozenset[str]:
+        """The information the method declared, and so was given."""
+        return frozenset(self.granted)
+
+    def granted_value(self, info: Info, attr: str) -> Any:
+        """The value granted under ``info``; ``attr`` names what was asked for, in the error."""
+        if info not in self.granted:
             raise InformationNotGranted(
                 f"the method did not declare {info!r}, so {attr} is withheld; "
                 f"add Info.{info.upper()} to its `needs` if it is meant to use it")
-        return getattr(self, f"_{attr}")
+        return self.granted[info]
 
     # pairs
-    observations = property(lambda self: self._get(Info.PAIRS, "observations"))
-    actions = property(lambda self: self._get(Info.PAIRS, "actions"))
-    episode_starts = property(lambda self: self._get(Info.PAIRS, "episode_starts"))
-    next_observations = property(lambda self: self._get(Info.PAIRS, "next_observations"))
-    terminations = property(lambda self: self._get(Info.PAIRS, "terminations"))
-    truncations = property(lambda self: self._get(Info.PAIRS, "truncations"))
+    observations = Withheld(Info.PAIRS, "observations")
+    actions = Withheld(Info.PAIRS, "actions")
+    episode_starts = Withheld(Info.PAIRS, "episode_starts")
+    next_observations = Withheld(Info.PAIRS, "next_observations")
+    terminations = Withheld(Info.PAIRS, "terminations")
+    truncations = Withheld(Info.PAIRS, "truncations")
     # extra information
-    rewards = property(lambda self: self._get(Info.REWARDS, "rewards"))
-    confidence = property(lambda self: self._get(Info.CONFIDENCE, "confidence"))
-    labelled = property(lambda self: self._get(Info.CONFIDENCE, "labelled"))
-    ranking = property(lambda self: self._get(Info.RANKING, "ranking"))
-    noise_flags = property(lambda self: self._get(Info.NOISE_FLAGS, "noise_flags"))
-    noise_level = property(lambda self: self._get(Info.NOISE_LEVEL, "noise_level"))
+    rewards = Withheld(Info.REWARDS)
+    confidence = Withheld(Info.CONFIDENCE, "confidence")
+    labelled = Withheld(Info.CONFIDENCE, "labelled")
+    ranking = Withheld(Info.RANKING)
+    noise_flags = Withheld(Info.NOISE_FLAGS)
+    noise_level = Withheld(Info.NOISE_LEVEL)
 
     def make_env(self) -> gym.Env:
         """A fresh training environment (methods that declared ``env``)."""
-        return self._get(Info.ENV, "make_env")()
+        return self.granted_value(Info.ENV, "make_env")()
 
 
 @runtime_checkable
@@ -160,7 +242,7 @@ class Method(ABC):
         self.config = config if config is not None else self.Config()
 
     @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+    def configure(cls, profile: Profile, overrides: dict[str, Any]) -> Any:
         """The config for a suite cell under ``profile``: defaults, then the cell's overrides.
 
         Methods whose budget scales with the profile (epochs, env steps) override this.
@@ -169,7 +251,7 @@ class Method(ABC):
         return dataclasses.replace(base, **overrides) if overrides else base
 
     @classmethod
-    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+    def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
         """Rough one-core training time of ``cell`` (for ``bench run --dry-run``).
 
         Default: interaction methods at ~800 env steps/s (SB3 PPO on Hopper, one core);
