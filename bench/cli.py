@@ -24,10 +24,17 @@ ISSUES_HINT = "this is a bug in noisy-il-bench, not a problem with your input; p
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line ``error:`` messages (exit status 2) instead of a usage block."""
+    """argparse with one-line ``error:`` messages (exit status 2) instead of a usage block.
+
+    ``see_prog`` is the command the message points to for help (default: this parser's own).
+    """
+
+    def __init__(self, *args, see_prog: str | None = None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.see_prog = see_prog or self.prog
 
     def error(self, message: str):  # type: ignore[override]
-        print(f"error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        print(f"error: {message} (see `{self.see_prog} --help`)", file=sys.stderr)
         raise SystemExit(2)
 
 
@@ -231,54 +238,160 @@ def _cmd_report(args: argparse.Namespace) -> None:
         acting_of=report_acting))
 
 
+#: ``bench perf`` benchmarks: name -> (one line for the list, what it measures)
+PERF_BENCHMARKS: dict[str, tuple[str, str]] = {
+    "bcnd": (
+        "the batched BCND trainer against imitation's bc.BC",
+        "Throughput of the batched BCND trainer against imitation 1.0.1's bc.BC, side by side "
+        "on the same network (2x100 tanh Gaussian, Adam, batch 128) and the same synthetic "
+        "Hopper-shaped data (N = 50,000), one torch thread: imitation's samples/s; BCND's "
+        "member-samples/s in total and per member (K = 5, one iteration), also with every "
+        "step run from Python (program='eager') and with 4 fits batched, in alternating "
+        "rounds with each ratio taken within its round; the wall time of a "
+        "paper-scale fit (K = 5, M = 5, 500 epochs; extrapolated from a short fit with "
+        "--quick); peak memory; rates over CPU time; achieved FLOP/s against this machine's "
+        "single-thread matmul peak.  Last line: `fit: X s`."),
+    "batching": (
+        "the cost per BCND fit with 1, 2, 4 and 8 fits in one fit_many program",
+        "The wall time of one unweighted BCND iteration of G fits trained as one fit_many "
+        "program (Hopper-shaped synthetic data, N = 50,000, K = 5, batch 128), divided by G, "
+        "for G = 1, 2, 4, 8, in alternating rounds, and each G's ratio to one fit alone "
+        "within its round (what the runner's MAX_BATCH rests on).  Last line: "
+        "`per-fit cost vs one fit: x2 R2, x4 R4, x8 R8`."),
+    "data": (
+        "dataset building against the raw environment step rate",
+        "Builds a fresh dataset (uniform noise, eps 0.3, into a throwaway store, 16 envs) "
+        "and reports its pairs/s (PPO expert plus noise) next to the rate of stepping one "
+        "environment with pre-sampled random actions and no policy, measured before and "
+        "after in the same run.  Last line: `build ratio to raw: R`."),
+    "eval": (
+        "seeded evaluation against the raw environment step rate",
+        "The env-step rate of seeded evaluation (16 envs, one batched policy call per step, "
+        "env creation included) of the shipped expert and of a K = 5 BCND ensemble fitted "
+        "for 30 epochs on 5,000 pairs of the expert's own demonstrations (its speed, not its "
+        "score, is measured), each "
+        "next to the raw step rate of one environment with random actions.  Last line: "
+        "`eval ratio to raw: expert R1, ensemble R2`."),
+    "interaction": (
+        "GAIL's training env-step rate, one environment against a split rollout",
+        "GAIL's training env steps per second at the paper profile's settings (rollout "
+        "2,048, minibatch 64, 10 epochs) with one environment against the same rollout "
+        "split across --envs environments, in alternating rounds, next to the raw step rate "
+        "of the task.  Last two lines: `speedup: X` (split over one env) and "
+        "`ratio to raw: Y` (split loop over the raw rate)."),
+}
+
+#: the options of ``bench perf``: flag -> (argparse keywords, {benchmark: what it sets there});
+#: every benchmark accepts every option (one command line fits them all) and ignores the
+#: ones it does not list
+PERF_OPTIONS: dict[str, tuple[dict, dict[str, str]]] = {
+    "--quick": ({"action": "store_true"}, {
+        "bcnd": "3 shorter rounds instead of 9, and the paper-scale fit time extrapolated "
+                "from a short fit",
+        "batching": "2 epochs and 2 rounds instead of 20 and 5",
+        "interaction": "2 rounds of 4 rollouts per loop instead of 3 of 12"}),
+    "--task": ({"default": "Hopper-v4"}, {
+        "data": "the task whose dataset is built", "eval": "the task evaluated",
+        "interaction": "the task GAIL trains on"}),
+    "--pairs": ({"type": _positive_int, "default": 50_000}, {
+        "data": "pairs the measured dataset build collects"}),
+    "--episodes": ({"type": _positive_int, "default": 64}, {
+        "eval": "evaluation episodes of the expert, and again of the ensemble"}),
+    "--envs": ({"type": _positive_int, "default": 8}, {
+        "interaction": "environments the split rollout is spread across"}),
+}
+
+
+def _add_perf_options(parser: argparse.ArgumentParser, benchmark: str | None) -> None:
+    """The :data:`PERF_OPTIONS` on ``bench perf`` (``benchmark`` None) or on one benchmark;
+    a benchmark's copies default to SUPPRESS, so ``bench perf --quick bcnd`` keeps working."""
+    for flag, (kwargs, uses) in PERF_OPTIONS.items():
+        shown = "" if kwargs.get("action") == "store_true" else f" (default: {kwargs['default']})"
+        if benchmark is None:
+            text = "; ".join(f"{name}: {what}" for name, what in uses.items()) + shown
+            if flag == "--task":
+                text += "; every benchmark checks that it names a task"
+        elif benchmark in uses:
+            text = uses[benchmark] + shown
+        else:
+            text = f"not used by {benchmark}" + (" (but checked)" if flag == "--task" else "")
+        extra = {} if benchmark is None else {"default": argparse.SUPPRESS}
+        parser.add_argument(flag, help=text, **{**kwargs, **extra})
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``bench`` (exposed for tests and docs)."""
     p = Parser(prog="bench", description=__doc__.splitlines()[0])
     p.add_argument("--version", action=_VersionAction, nargs=0,
                    help="print the package version and git commit, then exit")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True,
+                           help="the verb; `bench VERB --help` describes its arguments")
 
     ls = sub.add_parser("list", help="print what is registered")
-    ls.add_argument("what", choices=["methods", "suites", "tasks", "noise", "profiles"])
+    ls.add_argument("what", choices=["methods", "suites", "tasks", "noise", "profiles"],
+                    help="which registry to list")
     ls.set_defaults(func=_cmd_list)
 
     ex = sub.add_parser("experts", help="train candidates, promote one, evaluate the expert")
-    ex.add_argument("action", choices=["train", "promote", "candidates", "eval"])
-    ex.add_argument("task")
+    ex.add_argument("action", choices=["train", "promote", "candidates", "eval"],
+                    help="train a PPO candidate, promote one to the shipped expert, list the "
+                         "candidates, or eval: check the shipped expert against its card")
+    ex.add_argument("task", help="a registered task (`bench list tasks`)")
     ex.add_argument("run", nargs="?", default=None,
                     help="candidate name (train: default seed<SEED>; promote: required)")
     ex.add_argument("--run", dest="run_opt", default=None, help="same as the RUN argument")
-    ex.add_argument("--seed", type=_nonneg_int, default=0)
-    ex.add_argument("--timesteps", type=_positive_int, default=None)
+    ex.add_argument("--seed", type=_nonneg_int, default=0,
+                    help="train: the seed of PPO training, also the default candidate name "
+                         "seed<SEED> (default: 0)")
+    ex.add_argument("--timesteps", type=_positive_int, default=None,
+                    help="train: PPO environment steps (default: the task's setting in "
+                         "bench/data/expert_configs.py)")
     ex.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
-    ex.add_argument("--episodes", type=_positive_int, default=100)
+    ex.add_argument("--episodes", type=_positive_int, default=100,
+                    help="promote, and eval --write-card: evaluation episodes the card's "
+                         "returns and references are measured over (default: 100)")
     ex.add_argument("--write-card", action="store_true",
                     help="eval: re-measure the shipped expert's references and rewrite its "
                          "card (every score is normalised by them)")
     ex.set_defaults(func=_cmd_experts)
 
     da = sub.add_parser("data", help="build, list and inspect noisy datasets")
-    da.add_argument("action", choices=["build", "list", "info"])
+    da.add_argument("action", choices=["build", "list", "info"],
+                    help="build a dataset (or find it in the store), list the stored ones, "
+                         "or print one's metadata after verifying its checksum")
     da.add_argument("target", nargs="?", help="TASK for build, DATASET_ID for info")
-    da.add_argument("--noise", default="uniform")
-    da.add_argument("--eps", type=_unit_float, default=0.0)
-    da.add_argument("--pairs", type=_positive_int, default=50_000)
-    da.add_argument("--seed", type=_nonneg_int, default=0)
+    da.add_argument("--noise", default="uniform",
+                    help="build: the noise model, how the non-optimal actions arise "
+                         "(`bench list noise`; default: uniform)")
+    da.add_argument("--eps", type=_unit_float, default=0.0,
+                    help="build: the noise level in [0, 1], the probability that a step is "
+                         "acted by the non-optimal policy (default: 0)")
+    da.add_argument("--pairs", type=_positive_int, default=50_000,
+                    help="build: (observation, action) pairs to collect (default: 50000)")
+    da.add_argument("--seed", type=_nonneg_int, default=0,
+                    help="build: the dataset's seed; its episodes' seeds derive from it "
+                         "(default: 0)")
     da.add_argument("--envs", type=_positive_int, default=16,
                     help="environments stepped side by side")
     da.add_argument("--table1", action="store_true",
-                    help="the paper's pooled Table 1 data (10,000 pairs per eps level)")
+                    help="the paper's pooled Table 1 data (10,000 uniform-noise pairs at each "
+                         "of 21 eps levels; --noise, --eps and --pairs are ignored)")
     da.add_argument("--force", action="store_true", help="rebuild even if cached")
     da.set_defaults(func=_cmd_data)
 
-    pf = sub.add_parser("perf", help="throughput benchmarks against peers / raw rates")
-    pf.add_argument("what", choices=["bcnd", "batching", "data", "eval", "interaction"])
-    pf.add_argument("--quick", action="store_true")
-    pf.add_argument("--task", default="Hopper-v4")
-    pf.add_argument("--pairs", type=_positive_int, default=50_000)
-    pf.add_argument("--episodes", type=_positive_int, default=64)
-    pf.add_argument("--envs", type=_positive_int, default=8,
-                    help="interaction: environments the rollout is split across")
+    pf = sub.add_parser("perf", help="throughput benchmarks against peers / raw rates",
+                        description="Throughput benchmarks; each ends with one line of "
+                                    "`name: number` figures for scripts (two for "
+                                    "interaction).  "
+                                    + "  ".join(f"{name}: {line}." for name, (line, _)
+                                                in PERF_BENCHMARKS.items()))
+    _add_perf_options(pf, None)
+    benchmarks = pf.add_subparsers(dest="what", required=True,
+                                   help="the benchmark; `bench perf NAME --help` says what "
+                                        "it measures")
+    for name, (line, what) in PERF_BENCHMARKS.items():
+        bench = benchmarks.add_parser(name, help=line, description=what, see_prog="bench perf")
+        _add_perf_options(bench, name)
     pf.set_defaults(func=_cmd_perf)
 
     run = sub.add_parser("run", help="run a suite of cells")
@@ -288,8 +401,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a config field of every variant of METHOD, e.g. "
                           "--set bcnd.epochs=50 (repeatable; VALUE in TOML syntax)")
     run.add_argument("--profile", default=None, help="paper | quick | smoke")
-    run.add_argument("--executor", default="local", choices=["local", "ray"])
-    run.add_argument("--jobs", type=_positive_int, default=1)
+    run.add_argument("--executor", default="local", choices=["local", "ray"],
+                     help="where jobs run: here or in a pool of --jobs processes (local), or "
+                          "as Ray tasks (ray; default: local)")
+    run.add_argument("--jobs", type=_positive_int, default=1,
+                     help="jobs run side by side: worker processes (local) or the CPUs of the "
+                          "local Ray cluster (default: 1)")
     run.add_argument("--ray-address", default=None, help="existing Ray cluster address")
     run.add_argument("--filter", default=None,
                      help="keep cells matching, e.g. 'method=bcnd,eps=0.3' or 'task~Hop'")
@@ -298,14 +415,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rerun-stale", action="store_true",
                      help="recompute cells whose records were made under another definition "
                           "(config, budget, dataset, evaluation protocol) and replace them")
-    run.add_argument("--no-report", action="store_true")
+    run.add_argument("--no-report", action="store_true",
+                     help="do not write the results folder's Markdown report after the run")
     run.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("report", help="tables and figures from stored result records")
-    rp.add_argument("results", nargs="?", default=None)
-    rp.add_argument("--format", default="md", choices=["md", "latex", "csv"])
-    rp.add_argument("--out", default=None)
-    rp.add_argument("--no-figures", action="store_true")
+    rp.add_argument("results", nargs="?", default=None,
+                    help="a suite's results folder (default: the one suite folder under "
+                         "results/)")
+    rp.add_argument("--format", default="md", choices=["md", "latex", "csv"],
+                    help="the report file: report.md, report.tex (a standalone LaTeX "
+                         "document) or report.csv (the long-form aggregate, plus iqm.csv; "
+                         "default: md)")
+    rp.add_argument("--out", default=None,
+                    help="the folder to write the report to (default: RESULTS/report)")
+    rp.add_argument("--no-figures", action="store_true",
+                    help="skip the figures (figures/*.png and *.pdf)")
     rp.add_argument("--include-stale", action="store_true",
                     help="keep stale records in the tables (labelled [stale])")
     rp.add_argument("--acting", default="profile",

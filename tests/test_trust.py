@@ -619,3 +619,54 @@ def test_a_torn_dataset_folder_is_built_again_and_force_replaces_whole(own_store
     assert again.checksum == ds.checksum
     assert [m["dataset_id"] for m in D.list_datasets()] == [ds.dataset_id]
     assert not list(own_store.glob(f"{D.TMP_PREFIX}*"))
+
+
+def _parsers(parser, path=("bench",)):
+    """(command path, parser) of ``parser`` and of every sub-command below it."""
+    import argparse
+
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, (*path, name))
+
+
+def test_every_option_of_every_verb_says_what_it_does():
+    import argparse
+
+    missing = []
+    for path, parser in _parsers(cli.build_parser()):
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            if isinstance(action, argparse._SubParsersAction):
+                missing += [f"{' '.join(path)} {c.dest}" for c in action._choices_actions
+                            if not (c.help or "").strip()]
+            name = "/".join(action.option_strings) or action.dest
+            if not (action.help or "").strip() or action.help == argparse.SUPPRESS:
+                missing.append(f"{' '.join(path)} {name}")
+    assert not missing, "options without help text:\n" + "\n".join(missing)
+
+
+def test_perf_help_says_what_each_benchmark_measures(capsys):
+    for argv in (["perf", "--help"], *(["perf", name, "--help"] for name in cli.PERF_BENCHMARKS)):
+        with pytest.raises(SystemExit) as exc:
+            cli.build_parser().parse_args(argv)
+        assert exc.value.code == 0
+        out = " ".join(capsys.readouterr().out.split())
+        names = cli.PERF_BENCHMARKS if len(argv) == 2 else [argv[1]]
+        for name in names:
+            line, what = cli.PERF_BENCHMARKS[name]
+            assert " ".join((line if len(argv) == 2 else what).split()) in out
+
+
+def test_perf_options_go_before_or_after_the_benchmark():
+    parse = cli.build_parser().parse_args
+    for argv in (["perf", "--quick", "--envs", "4", "interaction"],
+                 ["perf", "interaction", "--quick", "--envs", "4"]):
+        args = parse(argv)
+        assert (args.what, args.quick, args.envs, args.task) == ("interaction", True, 4,
+                                                                 "Hopper-v4")
+    args = parse(["perf", "data"])
+    assert (args.quick, args.pairs, args.episodes, args.envs) == (False, 50_000, 64, 8)
