@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -34,11 +33,11 @@ from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _args(**kw) -> argparse.Namespace:
+def _args(**kw) -> runner.RunOptions:
     base = dict(suite="smoke", profile=None, executor="local", jobs=1, ray_address=None,
-                filter=None, results=None, dry_run=False, no_report=True)
+                filter=None, results=None, dry_run=False)
     base.update(kw)
-    return argparse.Namespace(**base)
+    return runner.RunOptions(**base)
 
 
 def _cli(*args, timeout=600):
@@ -184,11 +183,41 @@ def test_annotations_from_dataset(cartpole_ds):
         inp.make_env()
 
 
+def test_method_input_grants_by_info_and_checks_what_it_holds():
+    import gymnasium as gym
+
+    from bench.harness.methods import ConfidenceLabels, MethodInput, Pairs
+
+    obs, acts = np.zeros((4, 2), np.float32), np.zeros(4, np.int64)
+    ends = np.array([False, True, False, True])
+    pairs = Pairs(obs, acts, np.array([0, 2]), obs, ends, ~ends)
+    space = gym.spaces.Discrete(2)
+    conf = ConfidenceLabels(np.array([1.0, np.nan, 0.0, np.nan]), np.array([1, 0, 1, 0], bool))
+    data = MethodInput(space, space, seed=3,
+                       granted={Info.PAIRS: pairs, Info.CONFIDENCE: conf})
+    assert data.given == {Info.PAIRS, Info.CONFIDENCE}
+    assert data.observations is obs and data.actions is acts and data.truncations[0]
+    assert data.labelled.sum() == 2 and data.seed == 3 and data.env_step_budget == 0
+    for attr, info in [("rewards", "REWARDS"), ("ranking", "RANKING"),
+                       ("noise_flags", "NOISE_FLAGS"), ("noise_level", "NOISE_LEVEL")]:
+        with pytest.raises(InformationNotGranted,
+                           match=f"so {attr} is withheld; add Info.{info} to its `needs`"):
+            getattr(data, attr)
+    with pytest.raises(TypeError):
+        data.granted[Info.REWARDS] = np.zeros(4)  # read-only
+    with pytest.raises(TypeError, match="pairs must be granted as Pairs"):
+        MethodInput(space, space, seed=0, granted={Info.PAIRS: obs})
+    with pytest.raises(ValueError, match="unknown information"):
+        MethodInput(space, space, seed=0, granted={"gossip": obs})
+    with pytest.raises(ValueError, match="differ in length"):
+        Pairs(obs, acts[:3], np.array([0]), obs, ends, ends)
+
+
 def test_smoke_suite_end_to_end_and_resume(tmp_path):
     t0 = time.time()
     from bench.cli import write_suite_report
 
-    write_suite_report(runner.main(_args(results=str(tmp_path))))
+    write_suite_report(runner.main(_args(results=str(tmp_path))).results)
     recs = read_records(tmp_path)
     assert len(recs) == 3 and all(r.status == "ok" for r in recs)
     assert {r.label for r in recs} == {"BC-Single", "BC-Ensemble", "BCND"}
@@ -208,6 +237,36 @@ def test_smoke_suite_end_to_end_and_resume(tmp_path):
     runner.main(_args(results=str(tmp_path)))  # everything done: nothing recomputed
     assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "records").glob("*.json")} == mtimes
     assert time.time() - t0 < 600
+
+
+def test_a_cells_method_is_built_once_per_cell_in_a_run(tmp_path, monkeypatch):
+    """Its definition, its fit and its record all read the one method object of a cell: the
+    smoke suite's run calls each cell's ``configure`` once, as does its resume (the check
+    that the stored records still stand)."""
+    from collections import Counter
+
+    from bench.harness.methods import get_method
+
+    cells = SUITES.spec("smoke").cells(PROFILES.spec("smoke"))
+    classes = {c.method: get_method(c.method) for c in cells}
+    assert len(classes) == len(cells)  # one cell per method: a count per method is per cell
+    real = {name: cls.configure.__func__ for name, cls in classes.items()}
+    built: Counter[str] = Counter()
+
+    def counting(name):
+        def configure(cls, profile, overrides):
+            built[name] += 1
+            return real[name](cls, profile, overrides)
+        return classmethod(configure)
+
+    for name, cls in classes.items():
+        monkeypatch.setattr(cls, "configure", counting(name))
+    runner.main(_args(results=str(tmp_path)))
+    assert all(r.status == "ok" for r in read_records(tmp_path))
+    assert built == Counter({c.method: 1 for c in cells})
+    built.clear()
+    runner.main(_args(results=str(tmp_path)))  # all done: only the stale check builds them
+    assert built == Counter({c.method: 1 for c in cells})
 
 
 def test_kill_minus_nine_then_resume(tmp_path):

@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 from baselines.interaction.config import PAPER_EPOCHS, configure_interaction
 from baselines.interaction.learners import schedule
 from bench.harness.methods import Info, Method
+from bench.harness.suites import Cell, Profile
 
 
 class InteractionMethod(Method):
@@ -28,12 +29,12 @@ class InteractionMethod(Method):
     pretrain_seconds: ClassVar[float] = 0.0
 
     @classmethod
-    def configure(cls, profile: Any, overrides: dict[str, Any]) -> Any:
+    def configure(cls, profile: Profile, overrides: dict[str, Any]) -> Any:
         """Profile interaction settings, scaled pre-training budgets, then the overrides."""
         return configure_interaction(cls.Config, profile, overrides, cls.scaled_fields)
 
     @classmethod
-    def estimate_seconds(cls, profile: Any, cell: Any) -> float:
+    def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
         """Env steps x (the method's Hopper cost per step, corrected for the split and for
         the task's env step time) + its pre-training, scaled like the profile's budgets."""
         from bench.harness.rates import env_step_extra_seconds, split_slowdown
@@ -46,7 +47,7 @@ class InteractionMethod(Method):
         return steps * per_step + cls.pretrain_seconds * profile.epochs / PAPER_EPOCHS
 
     @classmethod
-    def curve_points(cls, profile: Any, cell: Any) -> int:
+    def curve_points(cls, profile: Profile, cell: Cell) -> int:
         """Every tenth of the env-step budget (:data:`bench.harness.curves.CURVE_POINTS`)."""
         from bench.harness.curves import CURVE_POINTS
 
