@@ -319,6 +319,12 @@ def _add_perf_options(parser: argparse.ArgumentParser, benchmark: str | None) ->
         parser.add_argument(flag, help=text, **{**kwargs, **extra})
 
 
+def _cmd_summary(args: argparse.Namespace) -> None:
+    from reports import summary
+
+    sys.stdout.write(summary.run(Path(args.results), Path(args.update) if args.update else None))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``bench`` (exposed for tests and docs)."""
     p = Parser(prog="bench", description=__doc__.splitlines()[0])
@@ -440,6 +446,13 @@ def build_parser() -> argparse.ArgumentParser:
                          "profile's choice (paper: sampled; quick, smoke: mean actions on "
                          "continuous tasks, sampled on discrete ones)")
     rp.set_defaults(func=_cmd_report)
+
+    sm = sub.add_parser("summary", help="the README's results summary from published records")
+    sm.add_argument("results", help="the published results folder, e.g. results/published")
+    sm.add_argument("--update", default=None, metavar="FILE",
+                    help="replace the summary block of FILE (e.g. README.md) in place instead "
+                         "of printing it")
+    sm.set_defaults(func=_cmd_summary)
     return p
 
 

@@ -1,6 +1,6 @@
 """The README's results at a glance, generated from the published result records.
 
-``python -m reports.summary results/published`` prints a Markdown block: Table 2's headline
+``bench summary results/published`` prints a Markdown block: Table 2's headline
 rows per task, then one line per published folder (its cell count, a few headline numbers,
 links to its report and to the page of ``docs/`` that discusses it).  With
 ``--update README.md`` it replaces the block between :data:`BEGIN` and :data:`END` in that file
@@ -18,12 +18,9 @@ import the harness, so each headline states it and a test checks it against that
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import re
-import sys
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +32,7 @@ from reports import paper
 from reports.aggregate import KEYS, ok_cells, records_frame
 from reports.atomic import write_text
 
-BEGIN = ("<!-- summary:begin (generated: python -m reports.summary results/published "
+BEGIN = ("<!-- summary:begin (generated: bench summary results/published "
          "--update README.md; do not edit by hand) -->")
 END = "<!-- summary:end -->"
 
@@ -265,11 +262,11 @@ def published_folders(root: Path) -> list[Path]:
     root = Path(root)
     if not root.is_dir():
         raise SummaryError(f"no folder {root}; pass the published results folder, e.g. "
-                           "`python -m reports.summary results/published`")
+                           "`bench summary results/published`")
     folders = sorted(p for p in root.iterdir() if (p / "records").is_dir())
     if not folders:
         raise SummaryError(f"{root} holds no folder with records/; pass the published results "
-                           "folder, e.g. `python -m reports.summary results/published`")
+                           "folder, e.g. `bench summary results/published`")
     return folders
 
 
@@ -350,29 +347,18 @@ def block_of(text: str) -> str:
     return text[start + len(BEGIN):end].lstrip("\n")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m reports.summary RESULTS [--update FILE]``; exit 2 with one ``error:`` line."""
-    parser = argparse.ArgumentParser(prog="python -m reports.summary", description=__doc__)
-    parser.add_argument("results", type=Path, help="the published results folder")
-    parser.add_argument("--update", type=Path, metavar="FILE",
-                        help="replace the summary block of FILE (e.g. README.md) in place")
-    args = parser.parse_args(argv)
-    try:
-        if args.update is None:
-            sys.stdout.write(render(args.results))
-            return 0
-        if not args.update.is_file():
-            raise SummaryError(f"no file {args.update}; pass the README to update")
-        old = args.update.read_text()
-        block_of(old)  # the markers are checked before any record is read
-        new = splice(old, render(args.results, base=args.update.resolve().parent))
-        write_text(args.update, new)
-        print(f"{args.update}: summary {'unchanged' if new == old else 'updated'}")
-        return 0
-    except BenchError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def run(results: Path, update: Path | None = None) -> str:
+    """``bench summary``: the block for ``results`` (printed by the caller), or, with
+    ``update``, that file's block replaced in place and a one-line note returned. Raises
+    :class:`SummaryError` (one line, nothing written) for a bad folder or file."""
+    results = Path(results)
+    if update is None:
+        return render(results)
+    update = Path(update)
+    if not update.is_file():
+        raise SummaryError(f"no file {update}; pass the README to update")
+    old = update.read_text()
+    block_of(old)  # the markers are checked before any record is read
+    new = splice(old, render(results, base=update.resolve().parent))
+    write_text(update, new)
+    return f"{update}: summary {'unchanged' if new == old else 'updated'}\n"

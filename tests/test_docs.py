@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from bench import cli
 from reports import summary
 
 REPO = Path(__file__).resolve().parent.parent
@@ -63,7 +64,7 @@ def test_readme_summary_is_the_generators_output():
     block = summary.block_of(README.read_text())
     assert block == summary.render(PUBLISHED, base=REPO), (
         "README.md's results summary differs from the published records; run "
-        "`python -m reports.summary results/published --update README.md`")
+        "`bench summary results/published --update README.md`")
 
 
 def test_every_headline_shows_its_reports_default_protocol():
@@ -204,14 +205,14 @@ def test_splice_replaces_only_the_block():
 
 
 def test_command_line_errors_are_one_line(tmp_path, capsys):
-    assert summary.main([str(tmp_path / "missing")]) == 2
+    assert cli.main(["summary", str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: no folder") and err.count("\n") == 1
     (tmp_path / "empty").mkdir()
     readme = tmp_path / "README.md"
     readme.write_text("no markers\n")
-    assert summary.main([str(PUBLISHED), "--update", str(readme)]) == 2
+    assert cli.main(["summary", str(PUBLISHED), "--update", str(readme)]) == 2
     assert "no summary markers" in capsys.readouterr().err
     assert readme.read_text() == "no markers\n"  # nothing half-written
-    assert summary.main([str(tmp_path / "empty")]) == 2
+    assert cli.main(["summary", str(tmp_path / "empty")]) == 2
     assert "holds no folder with records/" in capsys.readouterr().err
