@@ -1,8 +1,10 @@
 """Epsilon-corrupted demonstration datasets, stored as Minari datasets.
 
-A dataset is fully named by a :class:`DatasetSpec` (task, noise kind, eps, N, seed) plus
-the hash of the expert that produced it; its id is derived from those, so the same spec
-always maps to the same id and a second build is a cache hit.  Each dataset folder holds
+A dataset is fully named by a :class:`DatasetSpec` (task, noise kind and parameters, eps, N,
+seed) plus the hash of the expert that produced it; its id is derived from those, so the same
+spec always maps to the same id and a second build is a cache hit.  Noise parameters enter the
+id as a hash (``-p<6 hex>`` after the noise name) of every parameter the model is built with;
+noises without parameters (uniform, gaussian, zero) name no hash.  Each dataset folder holds
 Minari's own files (loadable with plain ``minari.load_dataset``) and ``noisyil.json``: the
 spec, the expert hash, a content checksum and build statistics.  Folders are written under a
 temporary name and renamed into place, so a half-written dataset is never visible.
@@ -34,7 +36,7 @@ from bench.core.atomic import atomic_write_text, exchange_paths
 from bench.core.errors import DatasetError, InputError, StorageError
 from bench.core.provenance import package_versions
 from bench.data.experts import ExpertPolicy, load_expert
-from bench.data.noise import NOISE, NoiseModel, make_noise
+from bench.data.noise import NOISE, NoiseModel, NoiseSpec, make_noise
 from bench.data.rollout import Episode, rollout
 from bench.data.tasks import REPO_ROOT, get_task
 
@@ -68,6 +70,11 @@ class DatasetSpec:
     """What to collect.  ``eps_levels`` (pooled data) replaces ``eps`` when given.
 
     For pooled data ``n_pairs`` is the number of pairs *per level* (Table 1: 10,000).
+    ``noise`` may carry parameters (``"region-uniform:dim=4"``, see
+    :class:`~bench.data.noise.NoiseSpec`); the spec keeps the bare name in ``noise`` and
+    every parameter the model is built with on this task, defaults filled in, in
+    ``noise_params`` (so ``region-uniform`` and the same region given explicitly are one
+    dataset).
     """
 
     task: str
@@ -76,14 +83,19 @@ class DatasetSpec:
     n_pairs: int = 50_000
     seed: int = 0
     eps_levels: tuple[float, ...] | None = None
-    noise_params: tuple[tuple[str, float], ...] = ()
+    noise_params: tuple[tuple[str, int | float], ...] = ()
 
     def __post_init__(self) -> None:
         task = get_task(self.task)  # unknown task: one-line error listing the known ones
-        noise_cls = NOISE.spec(self.noise)
+        given = NoiseSpec.of(self.noise)
+        if self.noise_params:
+            given = NoiseSpec(given.name, given.params + tuple(self.noise_params))
+        noise_cls = given.model_class
         if task.discrete and not noise_cls.supports_discrete:
-            raise InputError(f"noise {self.noise!r} needs continuous actions and {self.task} "
+            raise InputError(f"noise {given.name!r} needs continuous actions and {self.task} "
                              "has discrete ones; use --noise uniform")
+        object.__setattr__(self, "noise", given.name)
+        object.__setattr__(self, "noise_params", given.resolve(task))
         levels = self.eps_levels if self.eps_levels is not None else (self.eps,)
         for e in levels:
             if not isinstance(e, (int, float)) or np.isnan(e) or not 0.0 <= e <= 1.0:
@@ -93,6 +105,16 @@ class DatasetSpec:
                              f"{self.n_pairs}; pass e.g. --pairs 50000")
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise InputError(f"seed must be a non-negative integer, got {self.seed}")
+
+    @property
+    def noise_spec(self) -> NoiseSpec:
+        """The noise with every parameter it is built with (defaults written out)."""
+        return NoiseSpec(self.noise, self.noise_params)
+
+    @property
+    def noise_label(self) -> str:
+        """The noise as ``name:key=value,...`` (the name alone for noises without parameters)."""
+        return str(self.noise_spec)
 
     @property
     def levels(self) -> tuple[float, ...]:
@@ -139,10 +161,16 @@ class DatasetSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> DatasetSpec:
+        """Inverse of :meth:`to_dict`.  A sidecar written before the task defaults of noise
+        parameters names none: its data used the model's own field defaults, as here."""
         d = dict(d)
         if d.get("eps_levels") is not None:
             d["eps_levels"] = tuple(d["eps_levels"])
-        d["noise_params"] = tuple(tuple(p) for p in d.get("noise_params", ()))
+        params = tuple(tuple(p) for p in d.get("noise_params", ()))
+        if not params:
+            fields = NOISE.spec(d.get("noise", "uniform")).param_fields()
+            params = tuple((k, default) for k, (_, default) in fields.items())
+        d["noise_params"] = params
         return cls(**d)
 
 
@@ -189,6 +217,27 @@ class NoisyDataset:
 
     def spaces(self) -> tuple[gym.Space, gym.Space]:
         return get_task(self.spec.task).spaces()
+
+
+def noise_statistics(ds: NoisyDataset) -> dict:
+    """What the stored pairs say about the noise: the fraction of noisy steps (the
+    ``nonoptimal`` flags) and, for state-dependent noise, the fraction of states inside its
+    region and of noisy steps inside and outside it."""
+    out: dict = {"noise": ds.spec.noise_label, "pairs": ds.n_pairs,
+                 "noisy_fraction": float(np.mean(ds.nonoptimal))}
+    _, act_space = ds.spaces()
+    model = make_noise(ds.spec.noise, 0.0, act_space, **dict(ds.spec.noise_params))
+    inside = model.region_mask(ds.observations)
+    if inside is not None:
+        flags = np.asarray(ds.nonoptimal, bool)
+        out["region"] = {
+            **dict(ds.spec.noise_params),
+            "inside_fraction": float(np.mean(inside)),
+            "noisy_fraction_inside": float(np.mean(flags[inside])) if inside.any() else None,
+            "noisy_fraction_outside": (float(np.mean(flags[~inside])) if (~inside).any()
+                                       else None),
+        }
+    return out
 
 
 def content_checksum(arrays: dict[str, np.ndarray]) -> str:
@@ -313,7 +362,7 @@ def build(spec: DatasetSpec, *, n_envs: int = 16, force: bool = False,
             warnings.simplefilter("ignore", UserWarning)
             minari.create_dataset_from_buffers(
                 dataset_id=ds_id, buffer=buffers, env=task.env_id,
-                algorithm_name=f"PPO expert + {spec.noise} noise",
+                algorithm_name=f"PPO expert + {spec.noise_label} noise",
                 author="noisy-il-bench", description=json.dumps(spec.to_dict()),
                 data_format="hdf5")
         atomic_write_text(tmp_root / ds_id / SIDECAR, json.dumps(meta, indent=2))
