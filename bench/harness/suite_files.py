@@ -6,7 +6,8 @@ table per row::
     name = "lr-ablation"
     description = "BCND's learning rate on Hopper"
     tasks = ["Hopper-v4"]
-    noises = ["uniform"]          # default ["uniform"]
+    noises = ["uniform"]          # default ["uniform"]; parameters: "region-uniform:dim=4"
+                                  # or { name = "region-uniform", dim = 4, threshold = 0.3 }
     eps = [0.3]                   # numbers in [0, 1], or "pooled" for the Table 1 data
     n_pairs = [20000]
     seeds = 3                     # runs under the paper profile (others keep their own)
@@ -33,6 +34,9 @@ from typing import Any
 
 from bench.core.errors import InputError
 from bench.harness.suites import PROFILES, SUITES, Suite, Variant
+
+if typing.TYPE_CHECKING:
+    from bench.data.noise import NoiseSpec
 
 TOP_KEYS = {"name", "description", "tasks", "noises", "eps", "n_pairs", "seeds", "profile",
             "plugins", "variants"}
@@ -99,17 +103,13 @@ def load_suite_file(path: str | Path) -> Suite:
 
 def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
     """The suite's coordinates (tasks, noises, eps, n_pairs), run count and profile."""
-    from bench.data.noise import NOISE
     from bench.data.tasks import TASKS
 
     tasks = _list(f"{at} tasks", raw["tasks"], str)
     for t in tasks:
         if t not in TASKS:
             raise InputError(f"{at} tasks: unknown task {t!r} (known: {', '.join(TASKS)})")
-    noises = _list(f"{at} noises", raw.get("noises", ["uniform"]), str)
-    for n in noises:
-        if n not in NOISE:
-            raise InputError(f"{at} noises: unknown noise {n!r} (known: {', '.join(NOISE)})")
+    noises = _noises(raw.get("noises", ["uniform"]), tasks, at)
     eps = tuple(None if e == "pooled" else e
                 for e in _list(f"{at} eps", raw.get("eps", [0.0]), (int, float, str)))
     for e in eps:
@@ -127,6 +127,37 @@ def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
                          f"(known: {', '.join(PROFILES)})")
     return {"tasks": tasks, "noises": noises, "eps": eps, "n_pairs": n_pairs, "seeds": seeds,
             "default_profile": profile}
+
+
+def _noises(value: Any, tasks: tuple[str, ...], at: str) -> tuple[NoiseSpec, ...]:
+    """The ``noises`` entries as noise specs (names, ``name:key=value`` texts or inline
+    tables), each checked on every task of the suite (a region's dim, continuous actions)."""
+    from bench.data.datasets import DatasetSpec
+    from bench.data.noise import NOISE, NoiseSpec
+
+    if isinstance(value, (str, dict)):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise InputError(f"{at} noises must be a non-empty list, e.g. [\"uniform\"]")
+    out = []
+    for i, item in enumerate(value):
+        where = f"{at} noises[{i}]"
+        if not isinstance(item, (str, dict)):
+            raise InputError(f"{where} holds {item!r}; expected a noise name, "
+                             "\"name:key=value\" or a table { name = ..., key = value }")
+        name = item.get("name") if isinstance(item, dict) else item.partition(":")[0].strip()
+        if name is not None and name not in NOISE:
+            raise InputError(f"{where}: unknown noise {name!r} (known: {', '.join(NOISE)})")
+        try:
+            spec = NoiseSpec.of(item)
+            for task in tasks:
+                DatasetSpec(task=task, noise=str(spec))
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from None
+        if spec in out:
+            raise InputError(f"{where}: {str(spec)!r} is listed twice")
+        out.append(spec)
+    return tuple(out)
 
 
 def _variants(raw: dict[str, Any], at: str) -> list[Variant]:

@@ -17,6 +17,7 @@ from bench.core.registry import Registry
 
 if TYPE_CHECKING:
     from bench.data.datasets import DatasetSpec
+    from bench.data.noise import NoiseSpec
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,12 @@ class Variant:
 
 @dataclass(frozen=True)
 class Cell:
-    """One unit of work: fit one method variant on one dataset, evaluate, record."""
+    """One unit of work: fit one method variant on one dataset, evaluate, record.
+
+    ``noise`` is the noise as the suite gives it, in :class:`~bench.data.noise.NoiseSpec`'s
+    canonical text: the bare name when no parameter is given (``"uniform"``), else
+    ``"region-uniform:dim=4,threshold=0.34"``; the parameters thus enter the cell id.
+    """
 
     suite: str
     profile: str
@@ -118,7 +124,9 @@ class Cell:
         digest = hashlib.sha256(key.encode()).hexdigest()[:12]
         eps = "pooled" if self.eps is None else f"eps{int(round(self.eps * 1000)):04d}"
         label = "".join(c if c.isalnum() else "_" for c in self.label)
-        return f"{self.task}-{self.noise}-{eps}-n{self.n_pairs}-{label}-s{self.seed}-{digest}"
+        # parameters hold ':', '=', ',' and '.': a file name keeps letters, digits and '-'
+        noise = "".join(c if c.isalnum() or c == "-" else "_" for c in self.noise)
+        return f"{self.task}-{noise}-{eps}-n{self.n_pairs}-{label}-s{self.seed}-{digest}"
 
     @property
     def dataset(self) -> DatasetSpec:
@@ -140,13 +148,17 @@ class Cell:
 
 @dataclass(frozen=True)
 class Suite:
-    """A grid of cells; ``eps=(None,)`` means the pooled Table 1 data."""
+    """A grid of cells; ``eps=(None,)`` means the pooled Table 1 data.
+
+    ``noises`` holds noise names, ``name:key=value`` texts or :class:`NoiseSpec` objects;
+    cells carry each one's canonical text.
+    """
 
     name: str
     description: str
     variants: tuple[Variant, ...]
     tasks: tuple[str, ...]
-    noises: tuple[str, ...] = ("uniform",)
+    noises: tuple[str | NoiseSpec, ...] = ("uniform",)
     eps: tuple[float | None, ...] = (0.0,)
     n_pairs: tuple[int, ...] = (50_000,)
     seeds: int | None = None  # runs under the paper profile; None: the profile's
@@ -160,9 +172,12 @@ class Suite:
         sizes = list(dict.fromkeys(  # the smoke cap can merge sizes: keep each once
             min(n, profile.max_pairs) if profile.max_pairs is not None else n
             for n in self.n_pairs))
+        from bench.data.noise import NoiseSpec
+
+        noises = [str(NoiseSpec.of(n)) for n in self.noises]
         out = []
         for task in self.tasks:
-            for noise in self.noises:
+            for noise in noises:
                 for eps in self.eps:
                     for n in sizes:
                         for seed in range(n_seeds):
