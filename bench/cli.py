@@ -126,12 +126,13 @@ def _cmd_data(args: argparse.Namespace) -> None:
         for m in rows:
             spec = m.get("spec", {})
             print(f"{m['dataset_id']}  pairs={m.get('n_pairs')}  eps={spec.get('eps')}"
-                  f"  noise={spec.get('noise')}  flagged={m.get('nonoptimal_fraction', 0):.3f}")
+                  f"  noise={_noise_label(spec)}  flagged={m.get('nonoptimal_fraction', 0):.3f}")
         return
     if args.action == "info":
         meta = datasets.read_meta(args.dataset_id)
-        datasets.load(args.dataset_id)  # verifies the checksum
-        print(json.dumps(meta, indent=2))
+        ds = datasets.load(args.dataset_id)  # verifies the checksum
+        # "measured": from the stored pairs (noisy steps, and the region of state noise)
+        print(json.dumps({**meta, "measured": datasets.noise_statistics(ds)}, indent=2))
         return
     if args.table1:
         spec = datasets.table1_spec(args.task, seed=args.seed)
@@ -141,8 +142,20 @@ def _cmd_data(args: argparse.Namespace) -> None:
     ds = datasets.build(spec, n_envs=args.envs, force=args.force)
     m = ds.meta
     print(f"{ds.dataset_id}: {ds.n_pairs} pairs in {m['n_episodes']} episodes, "
-          f"non-optimal fraction {m['nonoptimal_fraction']:.3f}, "
+          f"noise {ds.spec.noise_label}, non-optimal fraction {m['nonoptimal_fraction']:.3f}, "
           f"built at {m['pairs_per_second']:.0f} pairs/s, checksum {ds.checksum[:12]}")
+
+
+def _noise_label(spec: dict) -> str:
+    """A sidecar spec's noise as ``name:key=value,...`` (its bare name if unreadable)."""
+    from bench.core.errors import EXPECTED_ERRORS
+    from bench.data.noise import NoiseSpec
+
+    name = spec.get("noise")
+    try:
+        return str(NoiseSpec(name, tuple(tuple(p) for p in spec.get("noise_params", []))))
+    except (*EXPECTED_ERRORS, TypeError):
+        return str(name)
 
 
 def _cmd_perf(args: argparse.Namespace) -> None:
@@ -229,7 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     da = sub.add_parser("data", help="build, list and inspect noisy datasets")
     da.add_argument("action", choices=["build", "list", "info"])
     da.add_argument("target", nargs="?", help="TASK for build, DATASET_ID for info")
-    da.add_argument("--noise", default="uniform")
+    da.add_argument("--noise", default="uniform", metavar="NAME[:KEY=VALUE,...]",
+                    help="noise model and its parameters (`bench list noise`), e.g. "
+                         "region-uniform:dim=4,threshold=0.34 (default: uniform)")
     da.add_argument("--eps", type=_unit_float, default=0.0)
     da.add_argument("--pairs", type=_positive_int, default=50_000)
     da.add_argument("--seed", type=_nonneg_int, default=0)
