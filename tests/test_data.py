@@ -12,9 +12,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from bench.core.errors import InputError
 from bench.data import datasets as D
 from bench.data.convert import to_mdp_dataset, to_numpy, to_trajectories, to_transitions
-from bench.data.noise import NOISE, make_noise
+from bench.data.noise import NOISE, REGION_DEFAULTS, NoiseSpec, make_noise
 from bench.data.tasks import TASKS, get_task
 
 REPO = Path(__file__).resolve().parent.parent
@@ -209,6 +210,12 @@ def _cli(*args, env=None):
     (["data", "build", "Hopper-v4", "--noise", "gaussian", "--eps", "0.1", "--pairs", "-5"],
      "positive integer"),
     (["data", "info", "noisyil/nothing-here-v0"], "no dataset"),
+    (["data", "build", "Hopper-v4", "--noise", "region-uniform:dm=1"], "no parameter 'dm'"),
+    (["data", "build", "Hopper-v4", "--noise", "region-uniform:dim=one"], "not a number"),
+    (["data", "build", "Hopper-v4", "--noise", "region-uniform:dim=1.5"], "must be an integer"),
+    (["data", "build", "Hopper-v4", "--noise", "region-uniform:dim=11"], "pick a dim in 0-10"),
+    (["data", "build", "CartPole-v1", "--noise", "region-uniform"], "no default region"),
+    (["data", "build", "Hopper-v4", "--noise", "uniform:dim=1"], "use plain 'uniform'"),
 ])
 def test_bad_input_one_line_errors(args, needle):
     out = _cli(*args)
@@ -334,3 +341,154 @@ def test_pair_budget_rollout_does_not_depend_on_vector_width(budget):
             np.testing.assert_array_equal(np.asarray(a.actions), np.asarray(b.actions))
             np.testing.assert_array_equal(np.asarray(a.observations), np.asarray(b.observations))
             assert a.truncations == b.truncations and a.terminations == b.terminations
+
+
+# ---- noise parameters -------------------------------------------------------------------
+
+def test_noise_spec_canonical_text_round_trips():
+    spec = NoiseSpec.parse(" region-uniform:threshold=0, dim=1 ,eps_outside=0.0")
+    assert spec.params == (("dim", 1), ("threshold", 0.0))  # sorted, widened, default dropped
+    assert str(spec) == "region-uniform:dim=1,threshold=0.0"
+    assert NoiseSpec.parse(str(spec)) == spec
+    table = NoiseSpec.of({"name": "region-uniform", "dim": 1, "threshold": 0.0})
+    assert table == spec and NoiseSpec.of(spec) is spec
+    assert str(NoiseSpec.parse("region-uniform:eps_outside=0.1")) == (
+        "region-uniform:eps_outside=0.1")
+    for name in ("uniform", "gaussian", "zero", "region-uniform"):  # today's noises: the name
+        assert str(NoiseSpec.parse(name)) == name and NoiseSpec.parse(name).params == ()
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("region-uniform:dm=1", "no parameter 'dm' (its parameters: dim, threshold, eps_outside)"),
+    ("region-uniform:dim=1.5", "dim must be an integer"),
+    ("region-uniform:threshold=x", "not a number"),
+    ("region-uniform:threshold=nan", "finite number"),
+    ("region-uniform:eps_outside=2", "eps_outside must lie in [0, 1]"),
+    ("region-uniform:dim=-1", "non-negative observation index"),
+    ("region-uniform:dim=1,dim=2", "given twice"),
+    ("region-uniform:dim", "is not key=value"),
+    ("region-uniform:", "nothing after ':'"),
+    ("gaussian:sigma=2", "use plain 'gaussian'"),
+])
+def test_noise_spec_errors_are_one_line(text, needle):
+    with pytest.raises(InputError) as err:
+        NoiseSpec.parse(text)
+    msg = str(err.value)
+    assert needle in msg and "\n" not in msg
+
+
+def test_noise_spec_checked_against_the_task():
+    with pytest.raises(InputError, match=r"outside Hopper-v4's observations; pick a dim in 0-10"):
+        D.DatasetSpec("Hopper-v4", "region-uniform:dim=11", 0.3)
+    with pytest.raises(InputError, match="no default region on CartPole-v1; give one"):
+        D.DatasetSpec("CartPole-v1", "region-uniform", 0.3)
+    with pytest.raises(InputError, match="needs continuous actions"):
+        D.DatasetSpec("CartPole-v1", "gaussian", 0.3)
+    with pytest.raises(Exception, match="unknown noise model 'pink'"):
+        D.DatasetSpec("Hopper-v4", "pink:dim=1", 0.3)
+
+
+def test_todays_dataset_and_cell_ids_are_pinned():
+    """Every published record names these ids: a change here makes them all stale."""
+    from bench.harness.suites import PROFILES, SUITES
+
+    sha = "ab" * 32
+    for noise in ("uniform", "gaussian", "zero"):
+        assert D.DatasetSpec("Hopper-v4", noise, 0.3, 50_000, seed=0).dataset_id(sha) == (
+            f"noisyil/hopperv4-{noise}-eps0300-n50000-s0-xabababab-v0")
+    assert D.DatasetSpec("CartPole-v1", "uniform", 0.3, 50_000).dataset_id(sha) == (
+        "noisyil/cartpolev1-uniform-eps0300-n50000-s0-xabababab-v0")
+    assert D.table1_spec("Hopper-v4").dataset_id(sha) == (
+        "noisyil/hopperv4-uniform-pooled21xe7276d-n10000-s0-xabababab-v0")
+    pinned = {
+        ("fig2", "paper", "BC-Single", "Hopper-v4", "uniform", 0.3):
+            "Hopper-v4-uniform-eps0300-n50000-BC_Single-s0-a1644597e39f",
+        ("fig2", "quick", "BCND", "HalfCheetah-v4", "gaussian", 0.3):
+            "HalfCheetah-v4-gaussian-eps0300-n50000-BCND-s0-cb0d58e7301c",
+        ("fig2", "paper", "BCND", "Hopper-v4", "zero", 0.3):
+            "Hopper-v4-zero-eps0300-n50000-BCND-s0-01aad90f1b2e",
+        ("fig3", "paper", "BC-Single", "CartPole-v1", "uniform", 0.3):
+            "CartPole-v1-uniform-eps0300-n50000-BC_Single-s0-5a42d62f449f",
+        ("table1", "paper", "BCND", "Hopper-v4", "uniform", None):
+            "Hopper-v4-uniform-pooled-n10000-BCND-s0-2ffb40f9a5d0",
+    }
+    for (suite, profile, label, task, noise, eps), cell_id in pinned.items():
+        cells = [c for c in SUITES.spec(suite).cells(PROFILES.spec(profile))
+                 if (c.label, c.task, c.noise, c.eps, c.seed) == (label, task, noise, eps, 0)]
+        assert [c.cell_id for c in cells] == [cell_id]
+
+
+def test_published_records_keep_their_cell_ids():
+    from bench.harness.definition import record_cell
+    from bench.harness.records import read_records
+
+    folders = sorted(p for p in (REPO / "results" / "published").iterdir()
+                     if (p / "records").is_dir())
+    records = [r for folder in folders for r in read_records(folder)]
+    assert records
+    assert [r.cell_id for r in records] == [record_cell(r).cell_id for r in records]
+
+
+def test_noise_params_reach_the_dataset_id():
+    sha = "ab" * 32
+    plain = D.DatasetSpec("Hopper-v4", "region-uniform", 0.3)
+    region = REGION_DEFAULTS["Hopper-v4"]
+    assert plain.noise == "region-uniform"
+    assert dict(plain.noise_params) == {"dim": region.dim, "threshold": region.threshold,
+                                        "eps_outside": 0.0}
+    explicit = D.DatasetSpec("Hopper-v4", f"region-uniform:dim={region.dim},"
+                                          f"threshold={region.threshold}", 0.3)
+    assert explicit == plain and explicit.dataset_id(sha) == plain.dataset_id(sha)
+    ids = {D.DatasetSpec("Hopper-v4", noise, 0.3).dataset_id(sha) for noise in (
+        "region-uniform", "region-uniform:dim=1", "region-uniform:dim=1,threshold=0.5",
+        "region-uniform:eps_outside=0.1")}
+    assert len(ids) == 4
+    assert all(i.startswith("noisyil/hopperv4-region-uniform-p") for i in ids)
+    assert plain.noise_label == f"region-uniform:dim={region.dim},threshold={region.threshold}"
+    # a dim given alone splits at 0; the spec survives its sidecar form
+    one = D.DatasetSpec("Hopper-v4", "region-uniform:dim=1", 0.3)
+    assert dict(one.noise_params)["threshold"] == 0.0
+    assert D.DatasetSpec.from_dict(one.to_dict()) == one
+    # a sidecar written before task defaults named no parameters: the field defaults built it
+    legacy = {**plain.to_dict(), "noise_params": []}
+    assert dict(D.DatasetSpec.from_dict(legacy).noise_params) == {
+        "dim": 0, "threshold": 0.0, "eps_outside": 0.0}
+    assert set(REGION_DEFAULTS) == {"Hopper-v4", "HalfCheetah-v4", "Walker2d-v4", "Ant-v4"}
+    for task, reg in REGION_DEFAULTS.items():  # every default lies inside its observations
+        assert 0 <= reg.dim < get_task(task).spaces()[0].shape[0]
+
+
+@pytest.fixture(scope="module")
+def region_ds():
+    return D.build(D.DatasetSpec("Hopper-v4", "region-uniform", 1.0, 400, seed=0))
+
+
+def test_region_noise_only_inside_the_region(region_ds):
+    reg = REGION_DEFAULTS["Hopper-v4"]
+    inside = region_ds.observations[:, reg.dim] > reg.threshold
+    assert 0 < inside.sum() < region_ds.n_pairs  # both sides are visited
+    # eps = 1 inside, eps_outside = 0: the noisy steps are exactly the states inside
+    np.testing.assert_array_equal(region_ds.nonoptimal, inside)
+    stats = D.noise_statistics(region_ds)
+    assert stats["noisy_fraction"] == pytest.approx(inside.mean())
+    assert stats["region"]["inside_fraction"] == pytest.approx(inside.mean())
+    assert stats["region"]["noisy_fraction_inside"] == 1.0
+    assert stats["region"]["noisy_fraction_outside"] == 0.0
+
+
+def test_data_info_reports_noisy_and_region_fractions(region_ds, cartpole_ds):
+    out = _cli("data", "info", region_ds.dataset_id)
+    assert out.returncode == 0, out.stderr
+    measured = json.loads(out.stdout)["measured"]
+    assert measured["noise"] == region_ds.spec.noise_label
+    assert measured["noisy_fraction"] == pytest.approx(region_ds.nonoptimal.mean())
+    region = measured["region"]
+    assert (region["dim"], region["threshold"]) == (REGION_DEFAULTS["Hopper-v4"].dim,
+                                                    REGION_DEFAULTS["Hopper-v4"].threshold)
+    assert region["inside_fraction"] == pytest.approx(region_ds.nonoptimal.mean())
+    out = _cli("data", "info", cartpole_ds.dataset_id)  # uniform noise: no region
+    measured = json.loads(out.stdout)["measured"]
+    assert "region" not in measured
+    assert measured["noisy_fraction"] == pytest.approx(cartpole_ds.nonoptimal.mean())
+    out = _cli("data", "list")
+    assert f"noise={region_ds.spec.noise_label}" in out.stdout

@@ -139,6 +139,22 @@ def test_file_suite_runs_end_to_end_with_set(tmp_path, unregister, capsys):
     (lambda t: t.replace('name = "t-bad"', 'name = "table2"'), "already a suite"),
     (lambda t: t.replace("[[variants]]", "[[variants", 1), "not valid TOML"),
     (lambda t: t.replace('tasks = ["Hopper-v4"]', ""), "missing key 'tasks'"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = ["pink"]'),
+     "noises[0]: unknown noise 'pink'"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = ["uniform", "region-uniform:dm=1"]'),
+     "noises[1]: noise 'region-uniform' has no parameter 'dm'"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = [{ name = "region-uniform", '
+                                        'dim = "four" }]'),
+     "noises[0]: noise 'region-uniform': dim must be an integer"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = ["region-uniform:dim=40"]'),
+     "noises[0]: noise 'region-uniform:dim=40': dim=40 is outside Hopper-v4's observations"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = ["region-uniform", '
+                                        '"region-uniform:eps_outside=0"]'),
+     "noises[1]: 'region-uniform' is listed twice"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = [3]'), "noises[0] holds 3"),
+    (lambda t: t.replace("eps = [0.2]", 'eps = [0.2]\nnoises = ["gaussian"]')
+     .replace('tasks = ["Hopper-v4"]', 'tasks = ["Hopper-v4", "CartPole-v1"]'),
+     "noises[0]: noise 'gaussian' needs continuous actions and CartPole-v1"),
 ])
 def test_bad_suite_file_is_one_line(tmp_path, edit, needle, capsys):
     path = _write(tmp_path, edit(GOOD.format(name="t-bad")))
@@ -194,3 +210,42 @@ def test_runner_resolve_accepts_a_file(tmp_path, unregister):
     unregister.append("t-resolve")
     profile, cells = runner.resolve(str(path), None, "label=BC")
     assert profile.name == "smoke" and [c.label for c in cells] == ["BC"]
+
+
+def test_suite_file_noises_take_parameters(tmp_path, unregister):
+    from bench.data.noise import REGION_DEFAULTS, NoiseSpec
+    from bench.harness.suites import PROFILES
+
+    text = GOOD.format(name="t-noise").replace(
+        "eps = [0.2]", 'eps = [0.2]\nnoises = ["uniform", "region-uniform", '
+                       '"region-uniform:threshold=0.5,dim=1", { name = "region-uniform", '
+                       'dim = 2, eps_outside = 0.1 }]')
+    suite = load_suite_file(_write(tmp_path, text))
+    unregister.append(suite.name)
+    assert all(isinstance(n, NoiseSpec) for n in suite.noises)
+    cells = [c for c in suite.cells(PROFILES.spec("smoke")) if c.label == "BC"]
+    assert [c.noise for c in cells] == [
+        "uniform", "region-uniform", "region-uniform:dim=1,threshold=0.5",
+        "region-uniform:dim=2,eps_outside=0.1"]
+    ids = [c.cell_id for c in cells]
+    assert len(set(ids)) == 4
+    assert ids[2].startswith("Hopper-v4-region-uniform_dim_1_threshold_0_5-eps0200-")
+    assert all(set(i) <= set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_")
+               for i in ids)  # the record's file name
+    hopper = REGION_DEFAULTS["Hopper-v4"]
+    assert dict(cells[1].dataset.noise_params) == {"dim": hopper.dim, "eps_outside": 0.0,
+                                                   "threshold": hopper.threshold}
+    assert dict(cells[3].dataset.noise_params) == {"dim": 2, "eps_outside": 0.1,
+                                                   "threshold": 0.0}
+    assert len({c.dataset for c in cells}) == 4
+
+
+def test_the_state_noise_example_covers_the_mujoco_tasks(unregister):
+    from bench.harness.suites import MUJOCO, PROFILES
+
+    suite = load_suite_file(REPO / "examples" / "state-noise.toml")
+    unregister.append(suite.name)
+    assert suite.default_profile == "quick" and suite.tasks == MUJOCO
+    assert {v.label for v in suite.variants} == {"BC-Single", "BCND", "BC-Clean"}
+    cells = suite.cells(PROFILES.spec("quick"))
+    assert {c.noise.split(":")[0] for c in cells} == {"region-uniform"}
