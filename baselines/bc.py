@@ -21,8 +21,9 @@ from bench.harness.suites import Cell, Profile
 #: for dry-run estimates only: matrix-product FLOP/s of whole paper-scale fits (fits batched 3
 #: at a time, evaluation excluded) on one core of the development machine, counted as
 #: :func:`train_flops_per_sample` x member-samples / fit wall time.  The 72 published table2
-#: records (session 4, the other core busy) ran 40-62 GFLOP/s, median 58: Hopper 57-61,
-#: HalfCheetah 57-60, Ant 41-62, Walker2d 40-58.  Counting FLOPs rather than samples carries
+#: records (results/published/table2-paper, run with the other core busy; rate set in commit
+#: 62fe8fe) ran 40-62 GFLOP/s, median 58: Hopper 57-61, HalfCheetah 57-60, Ant 41-62,
+#: Walker2d 40-58.  Counting FLOPs rather than samples carries
 #: the rate across observation and action widths (Ant's first layer is 2.5x Hopper's).
 TRAIN_FLOPS_PER_S = 58e9
 
@@ -60,8 +61,10 @@ class BCFamily(Method):
     Config: ClassVar[type] = BCNDConfig
     supports_batched_fits: ClassVar[bool] = True
     preset: ClassVar[str] = "paper"
-    added_config_fields: ClassVar[dict[str, Any]] = {"acting": "ensemble",  # session 6
-                                                      "epoch_over": "split"}  # session 7
+    added_config_fields: ClassVar[dict[str, Any]] = {
+        "acting": "ensemble",  # a record without it acted with the members' mixture
+        "epoch_over": "split",  # a record without it took one pass over D^k per epoch
+    }
 
     @classmethod
     def default_config(cls) -> BCNDConfig:

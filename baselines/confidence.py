@@ -279,8 +279,9 @@ class TwoIWIL(InteractionMethod):
     added_config_fields: ClassVar[dict] = {"labelled_fraction": LABELLED_FRACTION}
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)}
-    # dry-run rates (session 5, table1 paper records, Hopper, seed 0): 1M steps in 509 s with
-    # PPO (IC-GAIL's 437 s: the classifier's 25,000 steps about 72 s) and 299 s with TRPO
+    # dry-run rates (results/published/table1-paper records, Hopper, seed 0; commit 153c5e0):
+    # 1M steps in 509 s with PPO (IC-GAIL's 437 s: the classifier's 25,000 steps about 72 s)
+    # and 299 s with TRPO
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_290, "trpo": 1 / 4_380}
     pretrain_seconds: ClassVar[float] = 72.0
 
@@ -349,8 +350,8 @@ class ICGAIL(InteractionMethod):
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = ICGAILConfig
     added_config_fields: ClassVar[dict] = {"labelled_fraction": LABELLED_FRACTION}
-    # dry-run rates (session 5, table1 paper records, Hopper, seed 0): 1M steps in 437 s
-    # with PPO, 298 s with TRPO (5,000-step rollouts, one critic pass)
+    # dry-run rates (results/published/table1-paper records, Hopper, seed 0; commit 153c5e0):
+    # 1M steps in 437 s with PPO, 298 s with TRPO (5,000-step rollouts, one critic pass)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_290, "trpo": 1 / 3_340}
 
     def fit(self, data: MethodInput) -> FitResult:

@@ -260,9 +260,10 @@ class DRIL(InteractionMethod):
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "ensemble_epochs": (ENSEMBLE_EPOCHS_PAPER, 1),
         "warm_start_epochs": (WARM_START_EPOCHS_PAPER, 1)}
-    # dry-run rates (session 5, table1 quick records on HalfCheetah, 504-575 s): PPO with
-    # interleaved BC steps taken at 1,700 env steps/s, the rest (about 430 s at the quick
-    # budgets) the ensemble and warm start, scaled to the paper's 2,001 epochs
+    # dry-run rates (results/published/table1-quick records on HalfCheetah, 504-575 s; commit
+    # 153c5e0): PPO with interleaved BC steps taken at 1,700 env steps/s, the rest (about
+    # 430 s at the quick budgets) the ensemble and warm start, scaled to the paper's 2,001
+    # epochs
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 1_700}
     pretrain_seconds: ClassVar[float] = 2_150.0
 

@@ -146,9 +146,10 @@ def make_gail_class(cfg: GAILConfig, seed: int):
 class GAILMethod(InteractionMethod):
     """GAIL with imitation's trainer; every demonstration pair is treated as expert."""
 
-    # dry-run rates (session 5, table1 quick records, HalfCheetah and Ant, the 16-env split,
-    # corrected to Hopper's step time): 1,590 env steps/s as the paper ran it (5 passes of
-    # discriminator minibatches per rollout), 2,080 with imitation's defaults; the middle
+    # dry-run rates (results/published/table1-quick records, HalfCheetah and Ant, the 16-env
+    # split, corrected to Hopper's step time; commit 153c5e0): 1,590 env steps/s as the paper
+    # ran it (5 passes of discriminator minibatches per rollout), 2,080 with imitation's
+    # defaults; the middle
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 1_800}
 
     name = "gail"

@@ -302,7 +302,7 @@ def fit_reward_ensemble(obs: np.ndarray, episode_starts: np.ndarray, ranking: np
         # The L2 penalty drives the weights the data does not use towards zero; from about
         # step 2,500 on Hopper's demonstrations some (and their Adam moments) turn subnormal,
         # which the CPU computes with slowly: 123 ms per step at step 4,000 against 27 ms at
-        # the start (session 6, one core).  Flushed, steps stay at about 30 ms (values below
+        # the start (one core, commit 209cee3).  Flushed, steps stay at about 30 ms (values below
         # 1.2e-38 become zero; see bcnd.subnormals).
         with subnormals_flushed(True):
             losses.append(train_member(net, x, train, steps=cfg.train_steps,
@@ -368,7 +368,8 @@ class TREX(InteractionMethod):
     Config: ClassVar[type] = TREXConfig
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "n_pairs": (PAIRS_PAPER, 200), "train_steps": (STEPS_PAPER, 50)}
-    # dry-run rates: PPO on the learned reward at about imitation GAIL's rate (session 5);
+    # dry-run rates: PPO on the learned reward at about imitation GAIL's rate (the published
+    # table1 records, results/published/table1-*; commit 153c5e0);
     # reward learning about 30 ms per step on one core (5,120 snippet rows through a 2 x 256
     # net and back), flat with subnormals flushed (see fit_reward_ensemble)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_000}

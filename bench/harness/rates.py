@@ -8,8 +8,8 @@ training rates (``estimate_seconds`` / ``estimate_basis`` of each method class).
 from __future__ import annotations
 
 #: evaluation env steps/s per task (16 envs, one batched policy call per step, both acting
-#: protocols): medians of the published records' ``eval_steps_per_s`` (sessions 4-5); other
-#: tasks take the slowest
+#: protocols): medians of the published records' ``eval_steps_per_s``
+#: (results/published/*/records as of commit 62fe8fe); other tasks take the slowest
 EVAL_STEPS_PER_S = {"Hopper-v4": 11_000, "Walker2d-v4": 8_300, "HalfCheetah-v4": 20_000,
                     "Ant-v4": 4_900}
 EVAL_STEPS_PER_S_OTHER = 4_900
@@ -18,11 +18,12 @@ EVAL_STEPS_PER_S_OTHER = 4_900
 #: Hopper, Walker2d and Ant); other tasks take their time limit, an upper bound
 EVAL_STEPS_PER_EPISODE = {"Hopper-v4": 245, "Walker2d-v4": 225, "HalfCheetah-v4": 1_000,
                           "Ant-v4": 785}
-#: dataset collection pairs/s (``bench perf data``, Hopper, session 5: 0.77 of a raw step
-#: rate of about 13,000), for datasets the store does not hold yet
+#: dataset collection pairs/s (``bench perf data``, Hopper, commit 62fe8fe: 0.77 of a raw
+#: step rate of about 13,000), for datasets the store does not hold yet
 BUILD_PAIRS_PER_S = 8_000
 #: GAIL's training env-step rate with N environments over one environment, the same 2,048
-#: samples per PPO update (``bench perf interaction --quick``, session 4: 2.12 at 8, 2.68 at 16)
+#: samples per PPO update (``bench perf interaction --quick``, commit ed3e322: 2.12 at 8, 2.68
+#: at 16)
 SPLIT_SPEEDUP = {1: 1.0, 8: 2.12, 16: 2.68}
 #: the split the interaction methods' per-step costs were measured at
 MEASURED_SPLIT = 16

@@ -209,7 +209,7 @@ def resolve(suite_name: str, profile_name: str | None, filter_expr: str | None,
 
 
 #: BC-family cells trained as one ``fit_many`` program at most: `bench perf batching`
-#: (session 5, N = 50,000, K = 5) measured the per-fit cost at 0.970 / 0.979 / 1.027 of a
+#: (N = 50,000, K = 5, commit 62fe8fe) measured the per-fit cost at 0.970 / 0.979 / 1.027 of a
 #: separate fit with 2 / 4 / 8 fits batched, so batching gains a few percent up to 4 and loses
 #: beyond (the products, two thirds of a step, grow with the batch; only per-call overhead is
 #: shared).  Four also bounds what one failed batch costs.
