@@ -666,7 +666,7 @@ def test_profiles_split_the_rollout_over_sixteen_envs():
 
 
 def test_estimates_follow_the_split_and_the_task():
-    from bench.harness.rates import env_step_extra_seconds, split_slowdown
+    from bench.harness.cost_rates import env_step_extra_seconds, split_slowdown
 
     assert split_slowdown(16) == 1.0 and split_slowdown(32) == 1.0
     assert split_slowdown(1) == pytest.approx(2.68)

@@ -37,7 +37,7 @@ class InteractionMethod(Method):
     def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
         """Env steps x (the method's Hopper cost per step, corrected for the split and for
         the task's env step time) + its pre-training, scaled like the profile's budgets."""
-        from bench.harness.rates import env_step_extra_seconds, split_slowdown
+        from bench.harness.cost_rates import env_step_extra_seconds, split_slowdown
 
         cfg = cls.configure(profile, dict(cell.overrides))
         learner = getattr(cfg, "rl_algo", "ppo")

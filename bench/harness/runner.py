@@ -23,16 +23,16 @@ from bench.core.atomic import sweep_temp_files
 from bench.core.errors import BenchError, InputError, StaleRecordsError
 from bench.core.provenance import git_commit
 from bench.harness.cells import dataset_spec
-from bench.harness.definition import cell_definition, stale_reason
-from bench.harness.jobs import Job, ensure_datasets
-from bench.harness.locks import ResultsLock
-from bench.harness.methods import IMPORTED_PLUGINS, load_methods
-from bench.harness.rates import (
+from bench.harness.cost_rates import (
     BUILD_PAIRS_PER_S,
     EVAL_STEPS_PER_EPISODE,
     EVAL_STEPS_PER_S,
     EVAL_STEPS_PER_S_OTHER,
 )
+from bench.harness.definition import cell_definition, stale_reason
+from bench.harness.jobs import Job, ensure_datasets
+from bench.harness.locks import ResultsLock
+from bench.harness.methods import IMPORTED_PLUGINS, load_methods
 from bench.harness.records import ResultRecord, read_record, write_record
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
