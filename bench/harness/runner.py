@@ -90,11 +90,7 @@ class Estimate:
     eval_env_steps: int
     eval_hours: float
     build_hours: float
-
-    @property
-    def cpu_hours(self) -> float:
-        """Training, evaluation and dataset builds together."""
-        return self.train_hours + self.eval_hours + self.build_hours
+    cpu_hours: float  # the three together
 
 
 @dataclass(frozen=True)
@@ -267,7 +263,8 @@ def estimate(profile: Profile, cells: list[Cell]) -> Estimate:
             build_pairs += cell.dataset.total_pairs
     build_s = build_pairs / BUILD_PAIRS_PER_S
     return Estimate(train_hours=train / 3600, eval_env_steps=eval_steps,
-                    eval_hours=eval_s / 3600, build_hours=build_s / 3600)
+                    eval_hours=eval_s / 3600, build_hours=build_s / 3600,
+                    cpu_hours=(train + eval_s + build_s) / 3600)
 
 
 def rates_note(cells: list[Cell]) -> str:
