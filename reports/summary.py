@@ -98,6 +98,8 @@ def _at(**setting: object) -> tuple[tuple[str, object], ...]:
 _T2 = _at(noise="uniform", eps=0.3, n_pairs=50_000)
 _EPS5 = _at(noise="uniform", eps=0.5, n_pairs=50_000)
 _POOLED = _at(eps=None)
+_EPS1 = _at(noise="uniform", eps=0.1, n_pairs=50_000)
+_CLEAN = _at(noise="uniform", eps=0.0, n_pairs=50_000)
 
 #: published folder -> its headline, in the index's order; a folder not listed here comes
 #: last and shows its labels and tasks only
@@ -114,6 +116,12 @@ HEADLINES: dict[str, Headline] = {
     "readings-discrete-paper": Headline(
         "uniform eps 0.5, sampled, BC-Single → BCND", "sampled",
         (Pick("BC-Single", _EPS5), Pick("BCND", _EPS5)), "docs/results/readings.md"),
+    "fig2-paper": Headline(
+        "uniform eps 0.1, sampled, BC-Single → BCND", "sampled",
+        (Pick("BC-Single", _EPS1), Pick("BCND", _EPS1)), "docs/results/figure2.md"),
+    "sanity-paper": Headline(
+        "clean data (eps 0), sampled, BC-Single → GAIL (the paper's form)", "sampled",
+        (Pick("BC-Single", _CLEAN), Pick("GAIL", _CLEAN)), "docs/results/sanity.md"),
     "fig2-quick": Headline(
         "uniform eps 0.5, mean action, BC-Single → BCND", "mean action",
         (Pick("BC-Single", _EPS5), Pick("BCND", _EPS5)), "docs/results/figure2.md"),
