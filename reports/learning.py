@@ -8,8 +8,8 @@ curve is a coarse, noisy view; the record's own score (all episodes) stays the n
 Verdict per setting and method ("still improving when the budget ended"): the mean over seeds of
 each seed's rise over the last fifth of its budget (its score at the end minus its score at 80%,
 interpolated between points) is compared with the spread over seeds of the final scores (the
-population std, as the tables use; with one seed the verdict needs a rise above zero). A rise
-larger than the spread says the budget, not the method, set the number.
+population std, as the tables use) and with :data:`FLAT`: a rise larger than both says the
+budget, not the method, set the number.
 """
 
 from __future__ import annotations
@@ -26,6 +26,9 @@ from reports.tables import Table, fmt_mean_std, fmt_num, fmt_setting
 
 #: where the last fifth of a budget starts
 LAST_FIFTH = 0.8
+#: a rise below this (a hundredth of the expert's normalised score) counts as flat, whatever
+#: the seeds' spread (one seed has none)
+FLAT = 0.01
 SETTING = ["suite", "task", "noise", "eps", "n_pairs", "label"]
 
 
@@ -84,7 +87,7 @@ def verdicts(frame: pd.DataFrame) -> pd.DataFrame:
                      "unit": g["unit"].iloc[0], "total": int(g["total"].max()),
                      "final_mean": float(np.mean(finals_a)), "final_std": spread,
                      "rise_last_fifth": rise,
-                     "still_improving": bool(np.isfinite(rise) and rise > spread)})
+                     "still_improving": bool(np.isfinite(rise) and rise > max(spread, FLAT))})
     return pd.DataFrame(rows)
 
 
@@ -108,7 +111,7 @@ def curve_table(frame: pd.DataFrame, suite: str) -> Table | None:
                  notes=["each point scores the first few of the cell's evaluation episodes "
                         "(a coarse view; the tables' scores use all episodes)",
                         "still improving: the mean rise over the budget's last fifth is larger "
-                        "than the spread (std) of the seeds' final curve scores"])
+                        f"than the spread (std) of the seeds' final curve scores and than {FLAT}"])
 
 
 def curve_figure(frame: pd.DataFrame, suite: str, out_dir: Path):
