@@ -123,12 +123,10 @@ def seeds_episodes_interval(episodes: list[tuple[float, ...]], reps: int = INTER
     rng = np.random.default_rng(seed)
     n = len(runs)
     picks = rng.integers(n, size=(reps, n))
-    means = np.empty((reps, n))
-    for j, run in enumerate(runs):
-        # the episode-level resample of run j, used wherever a replicate drew seed j
-        draws = run[rng.integers(len(run), size=(reps, len(run)))].mean(axis=1)
-        means[picks == j] = np.broadcast_to(draws[:, None], (reps, n))[picks == j]
-    stat = means.mean(axis=1)
+    # column j: run j's mean over a resample of its episodes, one per replicate
+    run_means = np.stack([run[rng.integers(len(run), size=(reps, len(run)))].mean(axis=1)
+                          for run in runs], axis=1)
+    stat = np.take_along_axis(run_means, picks, axis=1).mean(axis=1)
     alpha = (1.0 - confidence) / 2
     return float(np.quantile(stat, alpha)), float(np.quantile(stat, 1 - alpha))
 
