@@ -92,10 +92,6 @@ class DemoDICELearner(Learner):
         self.pi_opt = adam(self.policy.parameters(), cfg.learning_rate)
         self.d_opt = adam(self.disc.parameters(), cfg.disc_lr)
         self.nu_opt = adam(self.nu.parameters(), cfg.critic_lr)
-        cat = lambda a, b: torch.cat([a, b], 1)  # noqa: E731
-        self.u_obs, self.u_acts = cat(data.clean_obs, data.obs), cat(data.clean_acts, data.acts)
-        self.u_next = cat(data.clean_next_obs, data.next_obs)
-        self.u_term = cat(data.clean_terminal, data.terminal)
         # initial states of the union's episodes (D_e's first)
         self.init_idx = [torch.as_tensor(list(cs) + [data.n_clean + s for s in os])
                          for cs, os in zip(data.clean_starts, data.starts)]
@@ -104,16 +100,17 @@ class DemoDICELearner(Learner):
     def update(self, step: int) -> None:
         cfg, data = self.cfg, self.data
         ie = data.sample(data.n_clean, cfg.batch_size)
-        iu = data.sample(self.u_obs.shape[1], cfg.batch_size)
+        union = data.union()
+        iu = data.sample(union.n, cfg.batch_size)
         oe, ae = data.take(data.clean_obs, ie), data.take(data.clean_acts, ie)
-        ou, au = data.take(self.u_obs, iu), data.take(self.u_acts, iu)
-        nxt, term = data.take(self.u_next, iu), data.take(self.u_term, iu)
+        ou, au = data.take(union.obs, iu), data.take(union.acts, iu)
+        nxt, term = data.take(union.next_obs, iu), data.take(union.terminal, iu)
         i0 = torch.stack([idx[torch.as_tensor(r.integers(len(idx), size=cfg.batch_size))]
                           for idx, r in zip(self.init_idx, data.rngs)])
-        o0 = data.take(self.u_obs, i0)
+        o0 = data.take(union.obs, i0)
         x_e = torch.cat([oe, data.one_hot(ae)], -1)
         x_u = torch.cat([ou, data.one_hot(au)], -1)
-        d_loss, reward = disc_step(self.disc, self.d_opt, x_e, x_u, cfg.disc_grad_penalty, data)
+        reward = disc_step(self.disc, self.d_opt, x_e, x_u, cfg.disc_grad_penalty, data)
         # reward = logit D = -log(1/D - 1), of the discriminator before its step (one pass in
         # the reference); nu of s, s' and s0 in one batched pass
         scale = 1.0 + cfg.alpha
@@ -147,7 +144,7 @@ class DemoDICELearner(Learner):
         states (one mixing weight per row for both)."""
         data = self.data
         nxt_e = data.take(data.clean_next_obs, ie)
-        nxt_u = data.take(self.u_next, iu)
+        nxt_u = data.take(data.union().next_obs, iu)
         mix = torch.stack([torch.rand(ou.shape[1], 1, generator=g) for g in data.generators])
         x = torch.cat([ou, mix * oe + (1 - mix) * ou, mix * nxt_e + (1 - mix) * nxt_u], 1)
         x = x.detach().requires_grad_(True)

@@ -88,14 +88,12 @@ class _Expertise(torch.nn.Module):
     def __init__(self, data: FitData, n_demos: int, cfg: ILEEDConfig, by_state: bool) -> None:
         super().__init__()
         self.by_state = by_state
-        g = len(data.generators)
         width = cfg.embed_dim if by_state else 1
         self.omega = torch.nn.Parameter(torch.stack([
             torch.randn(n_demos, width, generator=gen) for gen in data.generators]))
         self.embed = (StackedMLP(data.generators, (data.obs.shape[-1], *cfg.embed_hidden,
                                                    cfg.embed_dim), "relu")
                       if by_state else None)
-        self.g = g
 
     def forward(self, obs: torch.Tensor, demo: torch.Tensor) -> torch.Tensor:
         omega = torch.gather(self.omega, 1, demo.unsqueeze(-1).expand(

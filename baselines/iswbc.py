@@ -71,11 +71,11 @@ def discriminator(data: FitData, hidden: tuple[int, ...]) -> StackedMLP:
 
 
 def disc_step(disc: StackedMLP, opt, x_e: torch.Tensor, x_u: torch.Tensor, gp: float,
-              data: FitData) -> tuple[float, torch.Tensor]:
+              data: FitData) -> torch.Tensor:
     """One GAN step of ``disc`` (D_e label 1, union label 0) with the gradient penalty.
 
-    Returns the mean loss per fit and the union's logits *before* the step (detached): the
-    references compute the policy's weights in the same pass as the discriminator's loss.
+    Returns the union's logits *before* the step (detached): the references compute the
+    policy's weights in the same pass as the discriminator's loss.
     """
     le, lu = disc(x_e).squeeze(-1), disc(x_u).squeeze(-1)
     loss = (F.softplus(-le).mean(1) + F.softplus(lu).mean(1)).sum()
@@ -85,7 +85,7 @@ def disc_step(disc: StackedMLP, opt, x_e: torch.Tensor, x_u: torch.Tensor, gp: f
     opt.zero_grad()
     loss.backward()
     opt.step()
-    return loss.item() / data.n_fits, lu.detach()
+    return lu.detach()
 
 
 class ISWBCLearner(Learner):
@@ -94,19 +94,18 @@ class ISWBCLearner(Learner):
         self.disc = discriminator(data, self.cfg.disc_hidden)
         self.pi_opt = adam(self.policy.parameters(), self.cfg.learning_rate)
         self.d_opt = adam(self.disc.parameters(), self.cfg.disc_lr)
-        self.union_obs = torch.cat([data.clean_obs, data.obs], 1)
-        self.union_acts = torch.cat([data.clean_acts, data.acts], 1)
         self.last: dict[str, list[float]] = {}  # per fit, every 1,000 steps
 
     def update(self, step: int) -> None:
         cfg, data = self.cfg, self.data
         ie = data.sample(data.n_clean, cfg.batch_size)
-        iu = data.sample(self.union_obs.shape[1], cfg.batch_size)
+        union = data.union()
+        iu = data.sample(union.n, cfg.batch_size)
         oe, ae = data.take(data.clean_obs, ie), data.take(data.clean_acts, ie)
-        ou, au = data.take(self.union_obs, iu), data.take(self.union_acts, iu)
+        ou, au = data.take(union.obs, iu), data.take(union.acts, iu)
         x_e = torch.cat([oe, data.one_hot(ae)], -1)
         x_u = torch.cat([ou, data.one_hot(au)], -1)
-        d_loss, logit_u = disc_step(self.disc, self.d_opt, x_e, x_u, cfg.grad_penalty, data)
+        logit_u = disc_step(self.disc, self.d_opt, x_e, x_u, cfg.grad_penalty, data)
         with torch.no_grad():
             w = torch.exp(logit_u.clamp(max=50.0))  # D / (1 - D)
             w = torch.where(w < cfg.tau, torch.zeros_like(w), w)

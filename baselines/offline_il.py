@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -217,6 +217,20 @@ class FittedPolicy:
         return acts[0] if single else acts
 
 
+@dataclass(frozen=True)
+class Union:
+    """The union D_e u D_o of the clean-set methods (ISW-BC, DemoDICE), (G, N_e + N, ...)."""
+
+    obs: torch.Tensor
+    acts: torch.Tensor
+    next_obs: torch.Tensor
+    terminal: torch.Tensor
+
+    @property
+    def n(self) -> int:
+        return int(self.obs.shape[1])
+
+
 @dataclass
 class FitData:
     """The tensors of G fits, stacked: D (the demonstrations), and D_e where given.
@@ -238,6 +252,7 @@ class FitData:
     spec: ActionSpec
     rngs: list[np.random.Generator]
     generators: list[torch.Generator]
+    _union: Union | None = field(default=None, repr=False)
 
     @property
     def n_fits(self) -> int:
@@ -261,6 +276,17 @@ class FitData:
         if x.dim() == 2:
             return torch.gather(x, 1, idx)
         return torch.gather(x, 1, idx.unsqueeze(-1).expand(-1, -1, x.shape[-1]))
+
+    def union(self) -> Union:
+        """D_u = D_e u D_o, D_e's rows first (built once, on first use)."""
+        if self._union is None:
+            if self.clean_obs is None:
+                raise ValueError("the union D_e u D_o needs the clean set (Info.CLEAN_PAIRS)")
+            cat = lambda a, b: torch.cat([a, b], 1)  # noqa: E731
+            self._union = Union(cat(self.clean_obs, self.obs), cat(self.clean_acts, self.acts),
+                                cat(self.clean_next_obs, self.next_obs),
+                                cat(self.clean_terminal, self.terminal))
+        return self._union
 
     def one_hot(self, acts: torch.Tensor) -> torch.Tensor:
         """Actions as discriminator inputs: Box as they are, Discrete one-hot."""

@@ -97,14 +97,21 @@ def _cmd_experts(args: argparse.Namespace) -> None:
     if args.action == "train":
         run = args.run or f"seed{args.seed}"
         out = experts.train_expert(task, seed=args.seed, timesteps=args.timesteps, run=run,
-                                   resume=args.resume)
+                                   resume=args.resume, settings=args.settings)
         print(f"trained candidate {run!r} of {task.name} -> {out}; the shipped expert is "
-              f"unchanged; make it the expert with `bench experts promote {task.name} {run}`")
+              f"unchanged; make it the expert with `bench experts promote {task.name} {run}`, "
+              f"or a named expert with `bench experts promote {task.name} {run} --as NAME`")
         return
     if args.action == "promote":
         if not args.run:
             raise _usage("experts promote needs a RUN: `bench experts promote TASK RUN` "
                          f"(candidates: {', '.join(experts.list_candidates(task)) or 'none'})")
+        if args.as_name is not None:
+            card = experts.name_expert(task, args.run, args.as_name, n_episodes=args.episodes)
+            print(f"named candidate {args.run!r} the expert {card['task']} (stochastic return "
+                  f"{card['returns']['stochastic']['mean']:.1f}); use it as the task "
+                  f"{card['task']!r} or with `experts = [\"{args.as_name}\"]` in a suite file")
+            return
         card = experts.promote(task, args.run, n_episodes=args.episodes)
         print(f"promoted {args.run!r} to the {task.name} expert (stochastic return "
               f"{card['returns']['stochastic']['mean']:.1f}); datasets and records made with "
@@ -380,6 +387,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="train: PPO environment steps (default: the task's setting in "
                          "bench/data/expert_configs.py)")
     ex.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    ex.add_argument("--settings", default=None, metavar="NAME",
+                    help="train: task-independent PPO settings from SETTINGS in "
+                         "bench/data/expert_configs.py (e.g. sb3-default: SB3's PPO defaults) "
+                         "instead of the task's own entry")
+    ex.add_argument("--as", dest="as_name", default=None, metavar="NAME",
+                    help="promote: make the candidate the named expert NAME (task "
+                         "TASK@NAME) instead of replacing the shipped expert")
     ex.add_argument("--episodes", type=_positive_int, default=100,
                     help="promote, and eval --write-card: evaluation episodes the card's "
                          "returns and references are measured over (default: 100)")
@@ -503,6 +517,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.run and args.run_opt and args.run != args.run_opt:
             return _fail(f"two run names given ({args.run!r} and --run {args.run_opt!r})")
         args.run = args.run or args.run_opt
+        if args.settings is not None and args.action != "train":
+            return _fail("--settings is an option of `bench experts train`; drop it here")
+        if args.as_name is not None and args.action != "promote":
+            return _fail("--as is an option of `bench experts promote TASK RUN --as NAME`; "
+                         "drop it here")
     from bench.core.errors import EXPECTED_ERRORS
 
     try:

@@ -87,12 +87,15 @@ TABLE2: dict[tuple[str, str], tuple[float, float]] = _cells(
     _TABLE2_ROWS, (*TABLE2_TASKS, "Average"), False)
 
 PAPER_TABLES: dict[str, dict[tuple[str, str], tuple[float, float]]] = {
-    "table1": TABLE1, "table2": TABLE2}
+    "table1": TABLE1, "table2": TABLE2,
+    # the expert-strength suite reruns Table 2 rows on another expert: the same paper entries
+    "experts": TABLE2}
 
 
 def paper_value(suite: str, label: str, task: str) -> tuple[float, float] | None:
     """The paper's (mean, std) for ``label`` on ``task`` in ``suite``'s table, or None."""
-    return PAPER_TABLES.get(suite, {}).get((label, our_task(task)))
+    # a named expert's cells (``"Hopper-v4@sb3-default"``) are compared with the same paper entry
+    return PAPER_TABLES.get(suite, {}).get((label, our_task(task.split("@")[0])))
 
 
 def label_order(labels: list[str] | set[str], suite: str = "") -> list[str]:
@@ -107,4 +110,6 @@ def task_order(tasks: list[str] | set[str], suite: str = "") -> list[str]:
     """``tasks`` in the paper's column order for ``suite`` (others after, alphabetically)."""
     known = TABLE1_TASKS if suite == "table1" else TABLE2_TASKS
     rank = {name: i for i, name in enumerate(known)}
-    return sorted(set(tasks), key=lambda s: (rank.get(s, len(rank)), s))
+    # a task's named experts follow it (``"Hopper-v4@sb3-default"`` after ``"Hopper-v4"``)
+    return sorted(set(tasks), key=lambda s: (rank.get(s.split("@")[0], len(rank)),
+                                             s.split("@")[0], s))

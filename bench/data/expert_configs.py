@@ -4,6 +4,9 @@ Starting point: rl-baselines3-zoo's ``hyperparams/ppo.yml`` (MuJoCo ``-v3`` entr
 zoo reuses for ``-v4``).  Where that start is known to fail here, the deviation is named in
 ``note`` and written into the expert's card.  ``normalize`` means VecNormalize on
 observations (and rewards during training); the observation statistics ship with the expert.
+
+:data:`SETTINGS` holds settings that apply to any task, for candidates trained with
+``bench experts train TASK --settings NAME`` (e.g. named experts of another strength).
 """
 
 from __future__ import annotations
@@ -87,3 +90,26 @@ PPO_CONFIGS: dict[str, dict[str, Any]] = {
         "policy_kwargs": {},
     },
 }
+
+
+#: task-independent PPO settings (``bench experts train --settings NAME``)
+SETTINGS: dict[str, dict[str, Any]] = {
+    # what a PPO user of 2020 had without tuning: SB3's PPO defaults (n_steps 2048, batch 64,
+    # 10 epochs, lr 3e-4, clip 0.2, GAE 0.95, 64 x 64 tanh nets) on raw observations, 1M steps
+    "sb3-default": {
+        "note": "stable-baselines3 PPO defaults, no VecNormalize, 1M steps",
+        "n_timesteps": 1_000_000,
+        "normalize": False,
+        "n_envs": 1,
+        "ppo": {},
+        "policy_kwargs": {},
+    },
+}
+
+
+def ppo_settings(task: str, settings: str | None = None) -> dict[str, Any]:
+    """The PPO settings a candidate of ``task`` trains with: the task's own entry of
+    :data:`PPO_CONFIGS`, or the named entry of :data:`SETTINGS`."""
+    if settings is None:
+        return PPO_CONFIGS[task]
+    return SETTINGS[settings]

@@ -32,9 +32,9 @@ import torch
 from bench.core.atomic import atomic_write_text, exchange_paths
 from bench.core.errors import ExpertError, InputError, StorageError
 from bench.core.provenance import package_versions
-from bench.data.expert_configs import PPO_CONFIGS
+from bench.data.expert_configs import PPO_CONFIGS, SETTINGS, ppo_settings
 from bench.data.sb3_parts import ACTIVATIONS, vec_normalize_obs
-from bench.data.tasks import Task
+from bench.data.tasks import SHIPPED, Task
 
 WEIGHT_FILES = ("policy.pt", "obs_rms.npz")
 #: what a promoted expert folder holds (whatever of these the candidate has)
@@ -140,7 +140,7 @@ def _build_policy(task: Task, policy_kwargs: dict[str, Any]):
 
 def candidates_dir(task: Task) -> Path:
     """Folder of ``task``'s training candidates (git-ignored)."""
-    return task.expert_dir.parent / ".candidates" / task.name
+    return task.with_expert(SHIPPED).expert_dir.parent / ".candidates" / task.base
 
 
 def candidate_dir(task: Task, run: str) -> Path:
@@ -176,8 +176,9 @@ def verify_expert(task: Task) -> dict:
     One-line :class:`ExpertError` when the expert is missing or its files were changed.
     """
     card = task.card()
+    named = "" if task.expert == SHIPPED else f" --as {task.expert}"
     fix = (f"restore the shipped files (`git checkout -- {task.expert_dir}`) or promote a "
-           f"trained candidate (`bench experts promote {task.name} RUN`)")
+           f"trained candidate (`bench experts promote {task.base} RUN{named}`)")
     files = card.get("files") or {}
     if "policy.pt" not in files:
         raise ExpertError(f"the card of {task.name} lists no weight hashes; rewrite it with "
@@ -239,13 +240,20 @@ def _checkpoint_return(task: Task, model, venv, episodes: int) -> float:
 
 
 def check_train_args(task: Task, *, seed: int, timesteps: int | None, run: str,
-                     resume: bool) -> Path:
+                     resume: bool, settings: str | None = None) -> Path:
     """Validate ``bench experts train``'s arguments before anything is written.
 
     Returns the candidate folder.  With ``resume`` a checkpoint must exist in the candidate,
     or in the shipped expert's ``_checkpoints`` (which then seeds the candidate).
     """
-    if task.name not in PPO_CONFIGS:
+    if task.expert != SHIPPED:
+        raise InputError(f"train candidates of the task itself ({task.base}), not of "
+                         f"{task.name}; name one with `bench experts promote {task.base} RUN "
+                         f"--as {task.expert}`")
+    if settings is not None and settings not in SETTINGS:
+        raise InputError(f"unknown --settings {settings!r} (known: {', '.join(SETTINGS)}); "
+                         "add an entry to SETTINGS in bench/data/expert_configs.py")
+    if settings is None and task.name not in PPO_CONFIGS:
         raise InputError(f"no PPO settings for {task.name} in bench/data/expert_configs.py; add "
                          "an entry there first")
     if timesteps is not None and (not isinstance(timesteps, int) or timesteps <= 0):
@@ -266,8 +274,10 @@ def check_train_args(task: Task, *, seed: int, timesteps: int | None, run: str,
 
 def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
                  run: str | None = None, resume: bool = False,
-                 checkpoint_every: int = 100_000, select_episodes: int = 10) -> Path:
-    """Train a PPO candidate for ``task`` with the settings of :mod:`bench.data.expert_configs`.
+                 checkpoint_every: int = 100_000, select_episodes: int = 10,
+                 settings: str | None = None) -> Path:
+    """Train a PPO candidate for ``task`` with the settings of :mod:`bench.data.expert_configs`
+    (the task's own entry, or the task-independent entry ``settings`` of ``SETTINGS``).
 
     Everything goes to the candidate folder ``candidate_dir(task, run)`` (``run`` defaults to
     ``seed<seed>``); the shipped expert is never touched (promote with :func:`promote`).
@@ -284,9 +294,10 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
     from stable_baselines3.common.vec_env import VecNormalize
 
     run = run or f"seed{seed}"
-    out_dir = check_train_args(task, seed=seed, timesteps=timesteps, run=run, resume=resume)
+    out_dir = check_train_args(task, seed=seed, timesteps=timesteps, run=run, resume=resume,
+                               settings=settings)
     torch.set_num_threads(1)
-    cfg = PPO_CONFIGS[task.name]
+    cfg = ppo_settings(task.name, settings)
     total = int(timesteps or cfg["n_timesteps"])
     ckpt = out_dir / "_checkpoints"
     if resume and not (ckpt / "model.zip").exists():
@@ -350,6 +361,7 @@ def train_expert(task: Task, *, seed: int = 0, timesteps: int | None = None,
                          f"(seed stream {SELECTION_STREAM}) among checkpoints every "
                          f"{checkpoint_every} steps",
             "train_wall_s": round(time.time() - start, 1),
+            "settings_name": settings or task.name,
             "settings": {k: v for k, v in cfg.items()}, "versions": package_versions()}
     atomic_write_text(out_dir / "train_meta.json", json.dumps(meta, indent=2, default=str))
     shutil.copyfile(log_path, out_dir / "train_log.jsonl")
@@ -381,13 +393,15 @@ def measure_card(task: Task, folder: Path, n_episodes: int = 100, base_seed: int
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     card = {
         "task": task.name,
+        "expert": task.expert,
         "algorithm": "stable-baselines3 PPO",
         "seed": meta.get("seed"),
         "timesteps": meta.get("timesteps"),
         "selected_checkpoint_steps": meta.get("selected_checkpoint_steps"),
         "selection": meta.get("selection"),
         "train_wall_s": meta.get("train_wall_s"),
-        "settings": meta.get("settings", PPO_CONFIGS[task.name]),
+        "settings_name": meta.get("settings_name", task.base),
+        "settings": meta.get("settings", PPO_CONFIGS[task.base]),
         "versions": meta.get("versions", package_versions()),
         "files": {n: file_sha256(folder / n) for n in WEIGHT_FILES if (folder / n).exists()},
         "evaluation": {"episodes": n_episodes, "base_seed": base_seed,
@@ -414,6 +428,45 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
                           f"`bench experts train {task.name}` and promote it")
     card = measure_card(task, task.expert_dir, n_episodes, base_seed)
     atomic_write_text(task.expert_dir / "card.json", json.dumps(card, indent=2, default=str))
+    return card
+
+
+def name_expert(task: Task, run: str, name: str, n_episodes: int = 100) -> dict:
+    """Make candidate ``run`` the named expert ``name`` of ``task`` (task name
+    ``"<task>@<name>"``, folder ``datasets/experts/named/<task>/<name>/``); returns its card.
+
+    A named expert is never replaced: its datasets and records are identified by its hash, and
+    a new one gets a new name.  The folder is assembled beside its place and renamed into it.
+    """
+    from bench.data.tasks import named_experts, valid_expert_name
+
+    if not valid_expert_name(name):
+        raise InputError(f"--as {name!r}: a named expert's name is letters, digits, '-' or '_' "
+                         "and not 'shipped' (e.g. --as sb3-default)")
+    src = candidate_dir(task, run)
+    if not (src / "policy.pt").exists():
+        have = ", ".join(list_candidates(task)) or "none"
+        raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
+                         f"train one with `bench experts train {task.name} --run {run}`")
+    named = task.with_expert(name)
+    live = named.expert_dir
+    if live.exists():
+        raise InputError(f"{task.name} already has a named expert {name!r} (named experts: "
+                         f"{', '.join(named_experts(task.base))}); pick another --as name")
+    card = measure_card(named, src, n_episodes)
+    stage = live.parent / f".{name}.name-{uuid.uuid4().hex[:8]}"
+    try:
+        stage.mkdir(parents=True)
+        for f in SHIPPED_FILES:
+            if f != "card.json" and (src / f).exists():
+                shutil.copy2(src / f, stage / f)
+        atomic_write_text(stage / "card.json", json.dumps(card, indent=2, default=str))
+        os.rename(stage, live)
+    except OSError as exc:
+        raise StorageError(f"could not write the named expert {live} ({exc.strerror}); nothing "
+                           "was kept") from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
     return card
 
 
@@ -479,7 +532,7 @@ def load_expert_weights_only(task: Task, folder: Path | None = None) -> ExpertPo
                           f"`bench experts train {task.name}`")
     meta_path = folder / "train_meta.json"
     kwargs = (json.loads(meta_path.read_text())["settings"]["policy_kwargs"]
-              if meta_path.exists() else PPO_CONFIGS[task.name]["policy_kwargs"])
+              if meta_path.exists() else PPO_CONFIGS[task.base]["policy_kwargs"])
     policy = _build_policy(task, kwargs)
     policy.load_state_dict(torch.load(folder / "policy.pt", map_location="cpu",
                                       weights_only=True))

@@ -239,7 +239,7 @@ class RegionUniformNoise(UniformNoise):
     def task_defaults(cls, task, given):
         if "dim" in given:
             return {"threshold": 0.0}
-        region = REGION_DEFAULTS.get(task.name)
+        region = REGION_DEFAULTS.get(task.base)
         if region is None:
             n = task.spaces()[0].shape[0]
             raise InputError(f"noise {cls.name!r} has no default region on {task.name}; give "

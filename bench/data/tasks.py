@@ -2,7 +2,12 @@
 
 A :class:`Task` names its gymnasium environment, its action bound ``u`` (Box tasks), the
 folder of its expert and, once the expert has been measured, its reference returns for score
-normalisation (read from the expert's card, so they always match the shipped expert).
+normalisation (read from the expert's card, so they always match the expert).
+
+A task name may name a *named expert* besides the shipped one: ``"Hopper-v4@sb3-default"`` is
+Hopper with the expert in ``datasets/experts/named/Hopper-v4/sb3-default/``.  Everything that
+depends on the expert (datasets, their ids, normalisation references) follows the name, so such
+cells and records never mix with the shipped expert's.
 """
 
 from __future__ import annotations
@@ -16,12 +21,16 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from bench.core.errors import ExpertError
+from bench.core.errors import ExpertError, InputError
 from bench.core.provenance import REPO_ROOT
 from bench.core.registry import Registry
 from bench.data import acrobot
 
 EXPERTS_DIR = Path(os.environ.get("NOISYIL_EXPERTS", REPO_ROOT / "datasets" / "experts"))
+#: the expert a plain task name means
+SHIPPED = "shipped"
+#: folder of the named experts: ``<NAMED_DIR>/<Task>/<expert>/``
+NAMED_DIR = "named"
 
 if acrobot.ENV_ID not in gym.registry:
     gym.register(
@@ -44,15 +53,28 @@ class Task:
         name: the public name (the upstream gymnasium id, e.g. ``"Hopper-v4"``).
         env_id: the id actually passed to ``gym.make`` (differs only for patched envs).
         family: ``"mujoco"`` or ``"classic"``.
+        expert: ``"shipped"`` or the name of a named expert (then :attr:`name` is
+            ``"<base>@<expert>"``).
     """
 
     name: str
     env_id: str
     family: str
+    expert: str = SHIPPED
 
     def __post_init__(self) -> None:
         if self.family not in ("mujoco", "classic"):
             raise ValueError(f"task family must be 'mujoco' or 'classic', got {self.family!r}")
+
+    @property
+    def base(self) -> str:
+        """The registered task name, without the expert (``"Hopper-v4"``)."""
+        return self.name.split("@", 1)[0]
+
+    def with_expert(self, expert: str) -> Task:
+        """This task with the expert ``expert`` (``"shipped"`` for the shipped one)."""
+        name = self.base if expert == SHIPPED else f"{self.base}@{expert}"
+        return Task(name, self.env_id, self.family, expert)
 
     def make_env(self, **kwargs) -> gym.Env:
         """A fresh environment instance (with its registered time limit)."""
@@ -60,13 +82,19 @@ class Task:
 
     @property
     def slug(self) -> str:
-        """Lower-case name without version dots, usable in file names and dataset ids."""
-        return self.name.lower().replace(".", "")
+        """Lower-case name without version dots, usable in file names and dataset ids
+        (a named expert adds ``-<expert>`` without its punctuation)."""
+        slug = self.base.lower().replace(".", "")
+        if self.expert != SHIPPED:
+            slug += "-" + "".join(c for c in self.expert.lower() if c.isalnum())
+        return slug
 
     @property
     def expert_dir(self) -> Path:
-        """Folder of the shipped expert: weights, normalisation statistics and card."""
-        return EXPERTS_DIR / self.name
+        """Folder of the task's expert: weights, normalisation statistics and card."""
+        if self.expert == SHIPPED:
+            return EXPERTS_DIR / self.name
+        return EXPERTS_DIR / NAMED_DIR / self.base / self.expert
 
     def spaces(self) -> tuple[gym.Space, gym.Space]:
         """(observation space, action space), read once from a throwaway env instance
@@ -110,6 +138,8 @@ class Task:
     def card(self) -> dict:
         """The expert's card (raises a one-line error naming the fix when it is missing)."""
         path = self.expert_dir / "card.json"
+        if not path.exists() and self.expert != SHIPPED:
+            raise ExpertError(named_expert_missing(self.base, self.expert))
         if not path.exists():
             started = (self.expert_dir / "_checkpoints" / "model.zip").exists()
             resume = " --resume" if started else ""
@@ -154,6 +184,47 @@ for _name, _env_id, _family in [
     TASKS.register(_name, Task(_name, _env_id, _family))
 
 
+def named_experts(base: str) -> list[str]:
+    """Names of the named experts of task ``base`` (folders holding a card)."""
+    root = EXPERTS_DIR / NAMED_DIR / base
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / "card.json").exists())
+
+
+def named_expert_missing(base: str, expert: str) -> str:
+    """The one-line error for a named expert that does not exist."""
+    have = ", ".join(named_experts(base)) or "none"
+    return (f"{base} has no named expert {expert!r} (named experts: {have}); train a candidate "
+            f"with `bench experts train {base} --settings sb3-default --run RUN` and name it "
+            f"with `bench experts promote {base} RUN --as {expert}`")
+
+
+def valid_expert_name(expert: str) -> bool:
+    """A named expert's name: letters, digits, ``-`` and ``_``, not ``shipped``."""
+    return (bool(expert) and expert != SHIPPED and expert[0].isalnum()
+            and all(c.isalnum() or c in "-_" for c in expert))
+
+
 def get_task(name: str) -> Task:
-    """The registered task called ``name`` (one-line error listing known tasks otherwise)."""
-    return TASKS.spec(name)
+    """The registered task called ``name``, or ``"<task>@<expert>"`` for a named expert
+    (one-line error listing known tasks, or the task's named experts, otherwise)."""
+    base, sep, expert = name.partition("@")
+    task = TASKS.spec(base)
+    if not sep or expert == SHIPPED:
+        return task
+    if not valid_expert_name(expert):
+        raise InputError(f"task {name!r}: expert name {expert!r} must be letters, digits, '-' "
+                         f"or '_' (e.g. {base}@sb3-default)")
+    if not (EXPERTS_DIR / NAMED_DIR / base / expert / "card.json").exists():
+        raise InputError(named_expert_missing(base, expert))
+    return task.with_expert(expert)
+
+
+def is_task(name: str) -> bool:
+    """True if :func:`get_task` accepts ``name``."""
+    try:
+        get_task(name)
+    except (InputError, KeyError):
+        return False
+    return True

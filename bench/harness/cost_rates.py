@@ -39,5 +39,5 @@ def split_slowdown(n_envs: int) -> float:
 def env_step_extra_seconds(task: str) -> float:
     """Seconds per env step that ``task`` costs beyond Hopper (negative where cheaper), from
     the evaluation rates (an env step plus a small policy call)."""
-    rate = EVAL_STEPS_PER_S.get(task, EVAL_STEPS_PER_S_OTHER)
+    rate = EVAL_STEPS_PER_S.get(task.split("@")[0], EVAL_STEPS_PER_S_OTHER)
     return 1.0 / rate - 1.0 / EVAL_STEPS_PER_S[REFERENCE_TASK]

@@ -37,7 +37,7 @@ from bench.harness.methods import IMPORTED_PLUGINS, Info, load_methods
 from bench.harness.records import ResultRecord, read_record, write_record
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile, eps_slug
 
-FILTER_KEYS = ("method", "label", "task", "noise", "eps", "n_pairs", "seed")
+FILTER_KEYS = ("method", "label", "task", "expert", "noise", "eps", "n_pairs", "seed")
 EXECUTORS = ("local", "ray")
 
 
@@ -256,7 +256,7 @@ def estimate(profile: Profile, cells: list[Cell]) -> Estimate:
                  ) * min(profile.curve_episodes, profile.eval_episodes)
         steps = (profile.eval_episodes + curve) * per_episode * 2
         eval_steps += steps
-        eval_s += steps / EVAL_STEPS_PER_S.get(c.task, EVAL_STEPS_PER_S_OTHER)
+        eval_s += steps / EVAL_STEPS_PER_S.get(c.task.split("@")[0], EVAL_STEPS_PER_S_OTHER)
     build_pairs, hashes = 0, {}
     specs = {dataset_spec(c): c for c in cells}
     for c in cells:  # clean expert sets of the methods given one

@@ -6,6 +6,8 @@ table per row::
     name = "lr-ablation"
     description = "BCND's learning rate on Hopper"
     tasks = ["Hopper-v4"]
+    experts = ["shipped"]         # default ["shipped"]; named experts add cells on the task
+                                  # "<task>@<name>" (`bench experts promote TASK RUN --as NAME`)
     noises = ["uniform"]          # default ["uniform"]; parameters: "region-uniform:dim=4"
                                   # or { name = "region-uniform", dim = 4, threshold = 0.3 }
     eps = [0.3]                   # numbers in [0, 1], "pooled" for the Table 1 data, or a
@@ -39,8 +41,8 @@ from bench.harness.suites import PROFILES, SUITES, Suite, Variant
 if typing.TYPE_CHECKING:
     from bench.data.noise import NoiseSpec
 
-TOP_KEYS = {"name", "description", "tasks", "noises", "eps", "n_pairs", "seeds", "profile",
-            "plugins", "variants"}
+TOP_KEYS = {"name", "description", "tasks", "experts", "noises", "eps", "n_pairs", "seeds",
+            "profile", "plugins", "variants"}
 VARIANT_KEYS = {"method", "label", "overrides"}
 
 
@@ -104,12 +106,19 @@ def load_suite_file(path: str | Path) -> Suite:
 
 def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
     """The suite's coordinates (tasks, noises, eps, n_pairs), run count and profile."""
-    from bench.data.tasks import TASKS
+    from bench.core.registry import UnknownNameError
+    from bench.data.tasks import SHIPPED, TASKS, get_task
 
     tasks = _list(f"{at} tasks", raw["tasks"], str)
+    experts = _list(f"{at} experts", raw.get("experts", [SHIPPED]), str)
     for t in tasks:
-        if t not in TASKS:
+        if t.partition("@")[0] not in TASKS:
             raise InputError(f"{at} tasks: unknown task {t!r} (known: {', '.join(TASKS)})")
+        for e in experts:
+            try:
+                get_task(t if e == SHIPPED else f"{t}@{e}")
+            except (InputError, UnknownNameError) as exc:
+                raise InputError(f"{at} experts: {exc}") from None
     noises = _noises(raw.get("noises", ["uniform"]), tasks, at)
     eps = tuple(None if e == "pooled" else tuple(e) if isinstance(e, list) else e
                 for e in _list(f"{at} eps", raw.get("eps", [0.0]), (int, float, str, list)))
@@ -130,7 +139,7 @@ def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
         raise InputError(f"{at} profile: unknown profile {profile!r} "
                          f"(known: {', '.join(PROFILES)})")
     return {"tasks": tasks, "noises": noises, "eps": eps, "n_pairs": n_pairs, "seeds": seeds,
-            "default_profile": profile}
+            "default_profile": profile, "experts": experts}
 
 
 def _noises(value: Any, tasks: tuple[str, ...], at: str) -> tuple[NoiseSpec, ...]:

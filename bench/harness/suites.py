@@ -98,10 +98,11 @@ def report_acting(profile: str, task: str) -> str:
     deterministic for a profile or task this code no longer defines."""
     from bench.data.tasks import TASKS
 
-    if profile not in PROFILES or task not in TASKS:
+    base = task.split("@")[0]  # a named expert's task acts like its base task
+    if profile not in PROFILES or base not in TASKS:
         return "deterministic"
     spec = PROFILES.spec(profile)
-    discrete = hasattr(TASKS.spec(task).spaces()[1], "n")
+    discrete = hasattr(TASKS.spec(base).spaces()[1], "n")
     return spec.report_acting_discrete if discrete else spec.report_acting
 
 
@@ -178,8 +179,13 @@ class Cell:
 
     def as_row(self) -> dict[str, Any]:
         return {"method": self.method, "label": self.label, "task": self.task,
-                "noise": self.noise, "eps": self.eps, "n_pairs": self.n_pairs,
-                "seed": self.seed}
+                "expert": self.expert, "noise": self.noise, "eps": self.eps,
+                "n_pairs": self.n_pairs, "seed": self.seed}
+
+    @property
+    def expert(self) -> str:
+        """The expert whose demonstrations the cell uses: ``"shipped"`` or a named one."""
+        return self.task.partition("@")[2] or "shipped"
 
 
 def eps_slug(eps: float | tuple[float, ...] | None) -> str:
@@ -220,6 +226,10 @@ class Suite:
     n_pairs: tuple[int, ...] = (50_000,)
     seeds: int | None = None  # runs under the paper profile; None: the profile's
     default_profile: str = "paper"
+    #: the experts whose demonstrations each task's cells use: "shipped" or named experts
+    #: (``datasets/experts/named/<task>/<name>/``); a named expert's cells have the task
+    #: ``"<task>@<name>"``, so the shipped expert's cell ids are the same with or without it
+    experts: tuple[str, ...] = ("shipped",)
 
     def cells(self, profile: Profile) -> list[Cell]:
         """Every cell of the suite under ``profile``, in a stable order."""
@@ -233,7 +243,8 @@ class Suite:
 
         noises = [str(NoiseSpec.of(n)) for n in self.noises]
         out = []
-        for task in self.tasks:
+        tasks = [t if e == "shipped" else f"{t}@{e}" for t in self.tasks for e in self.experts]
+        for task in tasks:
             for noise in noises:
                 for eps in self.eps:
                     for n in sizes:
@@ -288,6 +299,12 @@ MODERN = (Variant("bc-single", "BC-Single"), Variant("bcnd", "BCND"),
           Variant("bc-clean", "BC-Clean"), Variant("dwbc", "DWBC"), Variant("iswbc", "ISW-BC"),
           Variant("demodice", "DemoDICE"), Variant("ileed", "ILEED"))
 
+#: the Table 2 rows the expert-strength suite reruns on another expert (labels as in table2)
+TABLE2_EXPERT_ROWS = (Variant("bc-single", "BC-Single"),
+                      Variant("bc-ensemble", "BC-Ensemble(K=5)"),
+                      Variant("bcnd", "BCND(K=5,K_old=5)",
+                              (("n_members", 5), ("n_old_members", 5))))
+
 SUITES: Registry[Suite] = Registry("suite")
 for _s in [
     Suite("fig2", "Figure 2 A-C: score vs eps, three noise kinds, N=50,000, MuJoCo",
@@ -341,6 +358,11 @@ for _s in [
           (Variant("ic-gail", "IC-GAIL", PAPER_WU_TRPO), Variant("2iwil", "2IWIL", PAPER_2IWIL),
            Variant("gail", "GAIL(imitation)"), Variant("bc-single", "BC-Single")),
           ("Hopper-v4", "HalfCheetah-v4"), eps=((0.0, 1.0),), seeds=2),
+    Suite("experts", "expert strength: Table 2's BC-Single, BC-Ensemble(K=5) and "
+          "BCND(K=5,K_old=5) rows on demonstrations of the named expert sb3-default (SB3's "
+          "PPO defaults, 1M steps) instead of the shipped one; compare with table2, 3 runs",
+          TABLE2_EXPERT_ROWS, ("Hopper-v4", "HalfCheetah-v4"), eps=(0.3,), seeds=3,
+          experts=("sb3-default",)),
     Suite("modern", "Table 2's setting (uniform noise, N=50,000; eps 0.3 from one demonstrator, "
           "and five demonstrators at eps 0.1-0.5): DWBC, ISW-BC, DemoDICE (given a clean set), "
           "ILEED (given who demonstrated) beside BC-Single, BCND and BC-Clean, 3 runs",
