@@ -24,11 +24,12 @@ def listing(what: str) -> list[str]:
     if what == "tasks":
         import json
 
-        from bench.data.tasks import TASKS
+        from bench.data.tasks import TASKS, get_task, named_experts
 
         lines = []
-        for n in TASKS:
-            task = TASKS.spec(n)
+        # each task, then its named experts (``Hopper-v4@sb3-default``)
+        for n in [n for b in TASKS for n in (b, *(f"{b}@{e}" for e in named_experts(b)))]:
+            task = get_task(n)
             path = task.expert_dir / "card.json"
             if path.exists():
                 refs = json.loads(path.read_text()).get("references", {})

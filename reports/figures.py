@@ -18,7 +18,6 @@ and saved as PNG and PDF through a temporary file and a rename.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,24 +25,8 @@ import pandas as pd
 
 from reports import paper
 from reports.aggregate import group_rank, label_groups
-from reports.atomic import save_figure
+from reports.canvas import FigureFile, palette, panel_grid, save
 from reports.tables import DEMONSTRATOR, fmt_setting, group_heading, mixed, order_labels
-
-
-@dataclass(frozen=True)
-class FigureFile:
-    """A saved figure: a caption and its PNG and PDF paths."""
-
-    title: str
-    png: Path
-    pdf: Path
-
-
-def _palette(labels: list[str]) -> dict[str, tuple[float, float, float]]:
-    import seaborn as sns
-
-    colors = sns.color_palette("colorblind", max(len(labels), 1))
-    return {label: tuple(colors[i % len(colors)]) for i, label in enumerate(labels)}
 
 
 def curve_panels(agg: pd.DataFrame, x: str) -> list[tuple[tuple, pd.DataFrame]]:
@@ -62,20 +45,6 @@ def curve_panels(agg: pd.DataFrame, x: str) -> list[tuple[tuple, pd.DataFrame]]:
     return sorted(panels, key=lambda kg: (order[kg[0][0]], *map(str, kg[0][1:])))
 
 
-def _grid(n: int, width: float = 4.2, height: float = 3.2):
-    import seaborn as sns
-    from matplotlib.figure import Figure
-
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    with sns.axes_style("whitegrid"), sns.plotting_context("paper"):
-        fig = Figure(figsize=(width * cols, height * rows + 0.6), layout="constrained")
-        axes = fig.subplots(rows, cols, squeeze=False)
-    for ax in axes.ravel()[n:]:
-        ax.set_visible(False)
-    return fig, axes.ravel()[:n]
-
-
 def _panel_title(x: str, key: tuple) -> str:
     task, noise, other = key
     if x == "eps":
@@ -90,8 +59,8 @@ def curve_figure(agg: pd.DataFrame, suite: str, x: str, out_dir: Path) -> Figure
     if not panels:
         return None
     labels = paper.label_order(set(sub["label"]), suite)
-    colors = _palette(labels)
-    fig, axes = _grid(len(panels))
+    colors = palette(labels)
+    fig, axes = panel_grid(len(panels))
     handles: dict[str, object] = {}
     for ax, (key, g) in zip(axes, panels, strict=True):
         demo = (g.dropna(subset=["demonstrator_mean"]).groupby(x)
@@ -130,7 +99,7 @@ def curve_figure(agg: pd.DataFrame, suite: str, x: str, out_dir: Path) -> Figure
     name = "score_vs_eps" if x == "eps" else "score_vs_pairs"
     title = ("Normalised score vs. eps" if x == "eps"
              else "Normalised score vs. number of state-action pairs")
-    return _save(fig, out_dir, f"{suite}_{name}", f"{title} ({suite})")
+    return save(fig, out_dir, f"{suite}_{name}", f"{title} ({suite})")
 
 
 def bar_figure(agg: pd.DataFrame, suite: str, out_dir: Path) -> FigureFile | None:
@@ -155,7 +124,7 @@ def bar_figure(agg: pd.DataFrame, suite: str, out_dir: Path) -> FigureFile | Non
         else:
             groups.append((task, tg))
     labels = paper.label_order(set(sub["label"]), suite)
-    colors = _palette(labels)
+    colors = palette(labels)
     width = 0.8 / len(labels)
     with sns.axes_style("whitegrid"), sns.plotting_context("paper"):
         per_group = max(1.6, 0.6 + 0.3 * len(labels))
@@ -186,14 +155,7 @@ def bar_figure(agg: pd.DataFrame, suite: str, out_dir: Path) -> FigureFile | Non
     ax.legend([handles[i] for i in order], [names[i] for i in order], fontsize=7,
               ncol=1 if len(names) < 8 else 2, frameon=False, loc="upper left",
               bbox_to_anchor=(1.0, 1.0))
-    return _save(fig, out_dir, f"{suite}_bars", f"Normalised score per task and method ({suite})")
-
-
-def _save(fig, out_dir: Path, stem: str, title: str) -> FigureFile:
-    png, pdf = out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"
-    save_figure(fig, png, dpi=150, bbox_inches="tight")
-    save_figure(fig, pdf, bbox_inches="tight")
-    return FigureFile(title, png, pdf)
+    return save(fig, out_dir, f"{suite}_bars", f"Normalised score per task and method ({suite})")
 
 
 #: line styles of the information groups in a profile figure, least informative first
@@ -218,8 +180,8 @@ def profile_figure(profiles: dict[str, tuple[np.ndarray, np.ndarray]], taus: np.
     grouped = mixed(groups)
     labels = order_labels(set(profiles), groups, suite)
     outside = len(labels) > _LEGEND_INSIDE
-    fig, (ax,) = _grid(1, width=7.4 if outside else 5.2, height=3.4)
-    colors = _palette(labels)
+    fig, (ax,) = panel_grid(1, width=7.4 if outside else 5.2, height=3.4)
+    colors = palette(labels)
     for label in labels:
         frac, ci = profiles[label]
         style = (_GROUP_STYLES[max(group_rank(groups[label]), 0) % len(_GROUP_STYLES)]
@@ -235,7 +197,7 @@ def profile_figure(profiles: dict[str, tuple[np.ndarray, np.ndarray]], taus: np.
                    loc="outside right upper")
     else:
         ax.legend(fontsize=7, frameon=False, loc="upper right")
-    return _save(fig, out_dir, f"{suite}_profiles",
+    return save(fig, out_dir, f"{suite}_profiles",
                  f"Performance profiles over every run and problem ({suite})")
 
 

@@ -118,14 +118,14 @@ def curve_table(frame: pd.DataFrame, suite: str) -> Table | None:
 def curve_figure(frame: pd.DataFrame, suite: str, out_dir: Path):
     """Score against budget per task (panels) and method (lines, mean ± std over seeds), the
     paper's number as a dashed line where it has one; None without curves."""
-    from reports.figures import _grid, _palette, _save
+    from reports.canvas import palette, panel_grid, save
 
     sub = frame[frame["suite"] == suite]
     if sub.empty:
         return None
     panels = list(sub.groupby(["task", "noise", "eps", "n_pairs"], dropna=False, sort=False))
-    fig, axes = _grid(len(panels))
-    colours = _palette(sorted(set(sub["label"])))
+    fig, axes = panel_grid(len(panels))
+    colours = palette(sorted(set(sub["label"])))
     for ax, ((task, noise, eps, n), g) in zip(axes, panels):
         for label, lg in g.groupby("label", sort=False):
             stats = lg.groupby("done")["score"].agg(["mean", "std"]).fillna(0.0)
@@ -140,5 +140,5 @@ def curve_figure(frame: pd.DataFrame, suite: str, out_dir: Path):
         ax.set_xlabel(unit)
         ax.set_ylabel("normalised score")
     axes[0].legend(fontsize=6)
-    return _save(fig, out_dir, f"{suite}_learning_curves",
+    return save(fig, out_dir, f"{suite}_learning_curves",
                  f"{suite}: learning curves (dashed: the paper's number)")

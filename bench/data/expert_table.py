@@ -14,7 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-from bench.data.tasks import TASKS
+from bench.data.tasks import TASKS, get_task, named_experts
 
 # rl-baselines3-zoo PPO, 1M steps (MuJoCo numbers are its -v3 entries)
 RL_ZOO_PPO = {"Hopper-v4": 2410, "HalfCheetah-v4": 5819, "Walker2d-v4": 3479, "Ant-v4": 1327,
@@ -44,8 +44,10 @@ def rows(folders: list[Path] | None = None) -> list[str]:
     out = ["| task | steps (selected) | stochastic | deterministic | episode length | random "
            "| stand still (normalised) | BC-Single eps 0.3, det / stoch | rl-zoo PPO |",
            "|---|---|---|---|---|---|---|---|---|"]
-    for name in TASKS:
-        task = TASKS.spec(name)
+    # each task's named experts (``Hopper-v4@sb3-default``) follow its shipped expert
+    for name in [n for base in TASKS for n in (base, *(f"{base}@{e}"
+                                                      for e in named_experts(base)))]:
+        task = get_task(name)
         path = task.expert_dir / "card.json"
         if not path.exists():
             out.append(f"| {name} | not trained | | | | | | | {RL_ZOO_PPO[name]} |")
@@ -61,7 +63,7 @@ def rows(folders: list[Path] | None = None) -> list[str]:
         out.append(f"| {name} | {steps} | {st['mean']:.1f} ± {st['std']:.1f} | "
                    f"{de['mean']:.1f} ± {de['std']:.1f} | {c['mean_episode_length']:.0f} | "
                    f"{c['references']['random']['mean']:.1f} | {still_text} | {bc_text} | "
-                   f"{RL_ZOO_PPO[name]} |")
+                   f"{RL_ZOO_PPO[task.base]} |")
     return out
 
 

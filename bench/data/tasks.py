@@ -220,11 +220,3 @@ def get_task(name: str) -> Task:
         raise InputError(named_expert_missing(base, expert))
     return task.with_expert(expert)
 
-
-def is_task(name: str) -> bool:
-    """True if :func:`get_task` accepts ``name``."""
-    try:
-        get_task(name)
-    except (InputError, KeyError):
-        return False
-    return True
