@@ -107,6 +107,10 @@ HEADLINES: dict[str, Headline] = {
     "table2-paper": Headline(
         "uniform eps 0.3, sampled, BC-Single → BCND(K=5,K_old=5)", "sampled",
         (Pick("BC-Single", _T2), Pick("BCND(K=5,K_old=5)", _T2)), "docs/results/table2.md"),
+    "experts-paper": Headline(
+        "the SB3-default experts, uniform eps 0.3, sampled, BC-Single → BCND(K=5,K_old=5)",
+        "sampled", (Pick("BC-Single", _T2), Pick("BCND(K=5,K_old=5)", _T2)),
+        "docs/results/experts.md"),
     "table2-clean-paper": Headline(
         "uniform eps 0.3, sampled, BC-Clean (BC on the expert's own pairs)", "sampled",
         (Pick("BC-Clean", _T2),), "docs/results/table2.md"),
@@ -168,8 +172,10 @@ def _num(value: float) -> str:
 
 
 def _short(task: str) -> str:
-    """``"HalfCheetah-v4"`` -> ``"HalfCheetah"`` (the index lines are long enough)."""
-    return _VERSION.sub("", task)
+    """``"HalfCheetah-v4"`` -> ``"HalfCheetah"`` (the index lines are long enough), and
+    ``"Hopper-v4@sb3-default"`` -> ``"Hopper@sb3-default"``."""
+    base, sep, expert = task.partition("@")
+    return _VERSION.sub("", base) + sep + expert
 
 
 def _select(agg: pd.DataFrame, pick: Pick, labels: str = "same") -> pd.DataFrame:
