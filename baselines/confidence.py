@@ -276,7 +276,8 @@ class TwoIWIL(InteractionMethod):
                    "weighting demonstrations by r / mean(r)")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = IWILConfig
-    added_config_fields: ClassVar[dict] = {"labelled_fraction": LABELLED_FRACTION}
+    added_config_fields: ClassVar[dict] = {**InteractionMethod.added_config_fields,
+                                           "labelled_fraction": LABELLED_FRACTION}
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "classifier_steps": (CLASSIFIER_STEPS_PAPER, 100)}
     # dry-run rates (results/published/table1-paper records, Hopper, seed 0; commit 153c5e0):
@@ -349,7 +350,8 @@ class ICGAIL(InteractionMethod):
                    "non-optimality-weighted labelled demos, alpha = max(mean r, 0.7)")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CONFIDENCE, Info.ENV})
     Config: ClassVar[type] = ICGAILConfig
-    added_config_fields: ClassVar[dict] = {"labelled_fraction": LABELLED_FRACTION}
+    added_config_fields: ClassVar[dict] = {**InteractionMethod.added_config_fields,
+                                           "labelled_fraction": LABELLED_FRACTION}
     # dry-run rates (results/published/table1-paper records, Hopper, seed 0; commit 153c5e0):
     # 1M steps in 437 s with PPO, 298 s with TRPO (5,000-step rollouts, one critic pass)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_290, "trpo": 1 / 3_340}

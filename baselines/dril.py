@@ -5,8 +5,9 @@ Not in imitation; built from parts, following the facts of the reference code th
 over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
 
 1. Ensemble: 5 BC policies, each on its own bootstrap resample of the demonstrations (the
-   reference's ``sample_w_replace``), 2 x 512 ReLU, Adam 2.5e-4, minibatch 100 (reference
-   values), trained with the project's batched trainer (``bcnd``; a Gaussian head with a
+   reference's ``sample_w_replace``), 2 x 512 ReLU, Adam 2.5e-4, minibatch 100 (the
+   reference's 100-row batch is split 5 x 20, one slice per member: each of its members steps
+   on 20 rows), trained with the project's batched trainer (``bcnd``; a Gaussian head with a
    state-independent std, whose mean fit is the reference's MSE regression up to a per-dim
    scale).  Epochs: ``ensemble_epochs``, a fixed, profile-scaled number (100 under the
    ``paper`` profile).  The reference trains the ensemble for a fixed 2,001 epochs with no
@@ -29,6 +30,10 @@ over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
    to False here.  The reference's PPO decays its learning rate linearly and clips the value
    loss: ``ppo_lr_schedule="linear"`` and ``ppo_clip_range_vf=0.2`` give that (SB3's clip
    takes the clipped loss alone); the defaults stay SB3's constant rate and unclipped loss.
+   The reference decays over its 20M env steps (``ppo_lr_horizon``), not over ours.
+5. Not reproduced: the reference's policy, built with ``dril=True``, takes the mean action
+   instead of a sample at a random 10% of rollout steps (``epsilon = 0.1``, hard-coded); SB3
+   samples at every step (its GAIL, which Table 1's "GAIL" row follows, shares it).
 
 Budget on Hopper: the reference runs DRIL for 20M env steps; our ``paper`` profile gives 1M
 (``quick`` 200k), as to every interaction method of Table 1.

@@ -552,6 +552,38 @@ def test_linear_lr_decay_follows_the_whole_budget():
     assert decay(0.0) == 0.0
 
 
+def test_lr_horizon_sets_the_decay_length(monkeypatch):
+    """``ppo_lr_horizon``: the reference's 20M-step decay under a 1M-step budget leaves 95% of
+    the rate at the budget's end; it is refused without the linear schedule."""
+    from baselines import dril
+    from baselines.interaction import learners
+
+    seen = {}
+    real = learners.BudgetLinearDecay
+
+    class Spy(real):
+        def __init__(self, lr, budget):
+            seen["budget"] = budget
+            super().__init__(lr, budget)
+
+    monkeypatch.setattr(learners, "BudgetLinearDecay", Spy)
+    cfg = dril.DRILConfig(ppo_lr_schedule="linear", ppo_lr_horizon=20_000_000,
+                          env_steps=1_000_000)
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env = DummyVecEnv([lambda: gym.make("Pendulum-v1")])
+    model = make_ppo(cfg, env, schedule(cfg, cfg.env_steps), seed=0)
+    assert seen["budget"] == 20_000_000
+    decay = model.learning_rate
+    assert isinstance(decay, real)
+    decay.model = type("M", (), {"n_steps": 2048, "n_envs": 1, "num_timesteps": 1_000_000})()
+    assert decay(0.0) == pytest.approx(3e-4 * (1 - (1_000_000 - 2048) / 20_000_000))
+    with pytest.raises(ValueError, match="ppo_lr_horizon sets the linear decay's length"):
+        dril.DRILConfig(ppo_lr_horizon=20_000_000)
+    with pytest.raises(ValueError, match="ppo_lr_horizon must be a positive"):
+        dril.DRILConfig(ppo_lr_schedule="linear", ppo_lr_horizon=0)
+
+
 def test_gradient_penalty_is_zero_for_a_unit_slope_and_positive_otherwise():
     from baselines.gail import gradient_penalty
 

@@ -120,6 +120,37 @@ def test_changed_profile_or_default_makes_records_stale(tmp_path, smoke_profile,
     assert BCNDConfig().learning_rate == 1e-4
 
 
+def test_a_changed_variant_supersedes_its_rows_records(tmp_path):
+    """A suite whose variant got other overrides: its old records stand for their own
+    definition but no longer for the row that bears their label, so reports leave them out and
+    the runner computes the new cells beside them."""
+    from bench.harness.definition import stale_in_folder
+    from bench.harness.suites import SUITES, Suite, Variant
+
+    def register(overrides):
+        SUITES.unregister("t-supersede")
+        SUITES.register("t-supersede", Suite(
+            "t-supersede", "x", (Variant("bc-single", "BC", overrides),), ("CartPole-v1",),
+            eps=(0.2,), n_pairs=(300,), default_profile="smoke"))
+
+    try:
+        register(())
+        runner.main(_args(suite="t-supersede", results=str(tmp_path)))
+        old = read_records(tmp_path)
+        assert len(old) == 1 and stale_in_folder(tmp_path) == {}
+        register((("learning_rate", 3e-4),))
+        reason = stale_in_folder(tmp_path)[old[0].cell_id]
+        assert "row 'BC' is now another cell" in reason
+        assert "overrides.learning_rate: '(absent)' -> 0.0003" in reason
+        plan = runner.main(_args(suite="t-supersede", results=str(tmp_path)))
+        assert len(plan.progress.pending) == 1  # the new cell ran, the old record stays
+        assert stale_in_folder(tmp_path) == {old[0].cell_id: reason}
+        assert len(read_records(tmp_path)) == 2
+    finally:
+        SUITES.unregister("t-supersede")
+    assert stale_in_folder(tmp_path) == {}  # an unregistered suite: nothing to compare with
+
+
 def test_stale_refusal_as_a_user_sees_it(tmp_path, smoke_profile, capsys):
     assert cli.main(["run", "--suite", "smoke", "--no-report", "--results", str(tmp_path)]) == 0
     smoke_profile(eval_episodes=3)

@@ -66,6 +66,9 @@ class InteractionConfig(MethodConfig):
         ppo_lr_schedule: ``"constant"`` (SB3's default, today's) or ``"linear"``: the learning
             rate decays linearly to 0 over the env-step budget, as the DRIL repository's PPO
             does (``--use-linear-lr-decay``), for every learn call of the run.
+        ppo_lr_horizon: env steps over which the linear decay reaches 0 (None: the run's
+            budget).  The DRIL repository decays over its own budget (MuJoCo: 20M env steps
+            for DRIL, 10M for its GAIL), so under a shorter budget its rate hardly falls.
         ppo_clip_range_vf: SB3's value-function clip (None: unclipped, SB3's default). The DRIL
             repository clips with PPO's 0.2 and takes the max of the clipped and unclipped
             losses; SB3 uses the clipped one alone (a named deviation).
@@ -93,6 +96,7 @@ class InteractionConfig(MethodConfig):
     ppo_activation: str = "tanh"
     ppo_log_std_init: float = 0.0
     ppo_lr_schedule: str = "constant"
+    ppo_lr_horizon: int | None = None
     ppo_clip_range_vf: float | None = None
     vecnorm_reward_clip: float = 10.0
 
@@ -107,6 +111,14 @@ class InteractionConfig(MethodConfig):
         if self.ppo_lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"ppo_lr_schedule must be one of {LR_SCHEDULES}, "
                              f"got {self.ppo_lr_schedule!r}")
+        if self.ppo_lr_horizon is not None and (
+                isinstance(self.ppo_lr_horizon, bool) or not isinstance(self.ppo_lr_horizon, int)
+                or self.ppo_lr_horizon < 1):
+            raise ValueError("ppo_lr_horizon must be a positive number of env steps or None, "
+                             f"got {self.ppo_lr_horizon!r}")
+        if self.ppo_lr_horizon is not None and self.ppo_lr_schedule != "linear":
+            raise ValueError("ppo_lr_horizon sets the linear decay's length; it needs "
+                             "ppo_lr_schedule='linear'")
         if self.ppo_activation not in ACTIVATIONS:
             raise ValueError(f"ppo_activation must be one of {sorted(ACTIVATIONS)}, "
                              f"got {self.ppo_activation!r}")
@@ -172,7 +184,8 @@ class LearnerChoice:
     the shared values of TRPO (rollout ``ppo_n_steps`` x ``n_envs``, ``ppo_gamma``,
     ``ppo_gae_lambda``, ``ppo_net_arch``, ``ppo_activation``, ``ppo_log_std_init``, and the
     critic's Adam ``ppo_learning_rate`` and minibatch ``ppo_batch_size``).  PPO-only fields
-    (``ppo_lr_schedule``, ``ppo_clip_range_vf``) must stay at their defaults under TRPO;
+    (``ppo_lr_schedule``, ``ppo_lr_horizon``, ``ppo_clip_range_vf``) must stay at their
+    defaults under TRPO;
     ``ppo_n_epochs``, ``ppo_clip_range``, ``ppo_ent_coef``, ``ppo_vf_coef`` and
     ``ppo_max_grad_norm`` have no TRPO meaning and are not read.
 

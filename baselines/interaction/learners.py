@@ -58,7 +58,8 @@ def schedule(cfg: InteractionConfig, budget: int) -> Schedule:
 
 
 class BudgetLinearDecay:
-    """A learning rate falling linearly from ``lr`` to 0 over ``budget`` env steps of ``model``.
+    """A learning rate falling linearly from ``lr`` to 0 over ``budget`` env steps of ``model``
+    (a budget longer than the run's leaves the rate above 0 at its end).
 
     SB3's own progress counter restarts at every ``learn`` call, and the GAIL family calls
     ``learn`` once per rollout, so the decay reads the model's step count instead.
@@ -92,7 +93,7 @@ def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
     """SB3 PPO with ``cfg``'s settings on ``venv`` (seeded: torch, numpy, action space, env)."""
     lr: Any = cfg.ppo_learning_rate
     if cfg.ppo_lr_schedule == "linear":
-        lr = BudgetLinearDecay(cfg.ppo_learning_rate, sched.env_steps)
+        lr = BudgetLinearDecay(cfg.ppo_learning_rate, cfg.ppo_lr_horizon or sched.env_steps)
     model = cls(
         "MlpPolicy", venv, n_steps=sched.n_steps,
         batch_size=minibatch(cfg, sched), n_epochs=cfg.ppo_n_epochs,

@@ -29,7 +29,7 @@ from bench.harness.access import clean_pairs, labelled_fraction
 from bench.harness.cells import clean_dataset_id, dataset_id, make_method
 from bench.harness.methods import Info, Method, get_method, import_plugins
 from bench.harness.records import ResultRecord, read_records
-from bench.harness.suites import PROFILES, Cell, Profile
+from bench.harness.suites import PROFILES, SUITES, Cell, Profile
 
 
 def _plain(obj: Any) -> Any:
@@ -154,12 +154,46 @@ def _as_before_added_fields(record: ResultRecord, current: dict[str, Any]) -> di
     return {**current, "config": {k: v for k, v in new.items() if k not in drop}}
 
 
+def _coordinates(cell: Cell) -> tuple:
+    return (cell.label, cell.task, cell.noise, cell.eps, cell.n_pairs, cell.seed)
+
+
+def superseded_reason(record: ResultRecord,
+                      cache: dict[tuple[str, str], dict[tuple, Cell]] | None = None
+                      ) -> str | None:
+    """Why ``record`` is no longer its suite's cell (None when it is, or when its suite or
+    profile is not registered): the registered suite has a row of the same label at the same
+    coordinates whose cell differs, e.g. because the variant's overrides changed.  Such a
+    record is a sound result of its own definition, but not of the row that bears its label.
+    ``cache`` keeps each (suite, profile)'s cells between calls."""
+    if record.suite not in SUITES or record.profile not in PROFILES:
+        return None
+    cache = {} if cache is None else cache
+    key = (record.suite, record.profile)
+    if key not in cache:
+        try:
+            cells = SUITES.spec(record.suite).cells(PROFILES.spec(record.profile))
+        except BenchError:
+            cells = []
+        cache[key] = {_coordinates(c): c for c in cells}
+    mine = record_cell(record)
+    now = cache[key].get(_coordinates(mine))
+    if now is None or now.cell_id == record.cell_id:
+        return None
+    diff = first_difference({"method": mine.method, "overrides": dict(mine.overrides)},
+                            {"method": now.method, "overrides": dict(now.overrides)})
+    return (f"suite {record.suite}'s row {record.label!r} is now another cell "
+            f"({now.cell_id}: {diff or 'other coordinates'})")
+
+
 def stale_records(records: list[ResultRecord]) -> dict[str, str]:
-    """{cell id: reason} for the ``ok`` records that no longer stand for their cells."""
-    out = {}
+    """{cell id: reason} for the ``ok`` records that no longer stand for their cells, or no
+    longer for their suite's row (:func:`superseded_reason`)."""
+    out: dict[str, str] = {}
+    cache: dict[tuple[str, str], dict[tuple, Cell]] = {}
     for rec in records:
         if rec.status == "ok":
-            reason = stale_reason(rec)
+            reason = stale_reason(rec) or superseded_reason(rec, cache)
             if reason:
                 out[rec.cell_id] = reason
     return out

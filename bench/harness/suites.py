@@ -271,13 +271,16 @@ PAPER_GAIL: tuple[tuple[str, Any], ...] = (
 #: iteration (split 10 x 500, a named deviation for speed like the profiles' PPO split),
 #: gamma 0.995, GAE 0.97, 2 x 100 tanh policy and value nets, raw observations, KL bound
 #: 0.01, damping 0.1, 10 conjugate-gradient steps, a halving line search; the value net by
-#: Adam 3e-4, one pass of 30 minibatches (ceil(5,000 / 30) = 167 rows) per iteration
+#: Adam 3e-4, one pass of 30 minibatches (ceil(5,000 / 30) = 167 rows) per iteration; its
+#: discriminator sees raw (s, a) and takes one step on the iteration's ~5,000 agent samples
+#: against as many demonstration samples
 PAPER_WU_TRPO: tuple[tuple[str, Any], ...] = (
     ("rl_algo", "trpo"), ("n_envs", 10), ("ppo_n_steps", 500), ("ppo_gamma", 0.995),
     ("ppo_gae_lambda", 0.97), ("ppo_net_arch", (100, 100)), ("ppo_activation", "tanh"),
     ("normalize_obs", False), ("ppo_learning_rate", 3e-4), ("ppo_batch_size", 167),
     ("trpo_n_critic_updates", 1), ("trpo_cg_max_steps", 10),
     ("trpo_line_search_shrinking_factor", 0.5),
+    ("disc_input_norm", False), ("demo_batch_size", 5000),
 )
 #: 2IWIL's classifier as the reference code trains it (batch-averaged loss, raw inputs)
 PAPER_2IWIL: tuple[tuple[str, Any], ...] = (("classifier_loss", "reference"),
