@@ -584,6 +584,32 @@ def test_lr_horizon_sets_the_decay_length(monkeypatch):
         dril.DRILConfig(ppo_lr_schedule="linear", ppo_lr_horizon=0)
 
 
+def test_rollout_mode_prob_mixes_mean_actions_into_rollouts():
+    """``rollout_mode_prob``: the DRIL repository's policy takes its mean action at a random
+    share of rollout steps; 0 keeps SB3's own policy class (runs unchanged)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from baselines import dril
+    from baselines.interaction.learners import ModeMixPolicy
+
+    env = DummyVecEnv([lambda: gym.make("Pendulum-v1")])
+    plain = make_ppo(dril.DRILConfig(), env, schedule(dril.DRILConfig(), 2048), seed=0)
+    assert type(plain.policy).__name__ == "ActorCriticPolicy"
+    cfg = dril.DRILConfig(rollout_mode_prob=0.25)
+    model = make_ppo(cfg, env, schedule(cfg, 2048), seed=0)
+    assert isinstance(model.policy, ModeMixPolicy)
+    obs = torch.zeros(4000, 3)
+    with torch.no_grad():
+        actions, _, log_prob = model.policy(obs)
+        mean = model.policy.get_distribution(obs).get_actions(deterministic=True)
+        expected = model.policy.get_distribution(obs).log_prob(actions)
+    share = float((actions == mean).all(-1).float().mean())
+    assert 0.22 < share < 0.28
+    assert torch.allclose(log_prob, expected)  # the log-prob of the action taken
+    with pytest.raises(ValueError, match="rollout_mode_prob must lie in"):
+        dril.DRILConfig(rollout_mode_prob=1.5)
+
+
 def test_gradient_penalty_is_zero_for_a_unit_slope_and_positive_otherwise():
     from baselines.gail import gradient_penalty
 
@@ -675,6 +701,8 @@ def test_table1_wu_rows_learn_with_trpo_as_the_reference(name, hopper_ds):
         cls.Config(rl_algo="sac")
     with pytest.raises(ValueError, match="ppo_lr_schedule='linear' is PPO's"):
         cls.Config(rl_algo="trpo", ppo_lr_schedule="linear")
+    with pytest.raises(ValueError, match="rollout_mode_prob is PPO's"):
+        cls.Config(rl_algo="trpo", rollout_mode_prob=0.1)
     with pytest.raises(ValueError, match="trpo_n_critic_updates must be a positive integer"):
         cls.Config(rl_algo="trpo", trpo_n_critic_updates=0)
     cfg = cls.configure(PROFILES.spec("smoke"), {**rows[label], "n_envs": 2,

@@ -74,6 +74,10 @@ class InteractionConfig(MethodConfig):
             losses; SB3 uses the clipped one alone (a named deviation).
         vecnorm_reward_clip: ``VecNormalize``'s clip of the normalised reward (its default
             10); the DRIL repository's GAIL does not clip (set a large value).
+        rollout_mode_prob: the probability that a rollout step takes the policy's mean action
+            instead of a sample (per environment and step; 0: always sample, SB3's way).  The
+            DRIL repository's policy does so at 10% of its steps (``epsilon = 0.1``,
+            hard-coded, for DRIL and its GAIL).  PPO only.
     """
 
     env_steps: int = 1_000_000
@@ -99,6 +103,7 @@ class InteractionConfig(MethodConfig):
     ppo_lr_horizon: int | None = None
     ppo_clip_range_vf: float | None = None
     vecnorm_reward_clip: float = 10.0
+    rollout_mode_prob: float = 0.0
 
     def __post_init__(self) -> None:
         # JSON round trips turn tuples into lists; keep the config hashable.
@@ -119,6 +124,9 @@ class InteractionConfig(MethodConfig):
         if self.ppo_lr_horizon is not None and self.ppo_lr_schedule != "linear":
             raise ValueError("ppo_lr_horizon sets the linear decay's length; it needs "
                              "ppo_lr_schedule='linear'")
+        if not 0.0 <= self.rollout_mode_prob <= 1.0:
+            raise ValueError("rollout_mode_prob must lie in [0, 1], got "
+                             f"{self.rollout_mode_prob!r}")
         if self.ppo_activation not in ACTIVATIONS:
             raise ValueError(f"ppo_activation must be one of {sorted(ACTIVATIONS)}, "
                              f"got {self.ppo_activation!r}")
@@ -184,8 +192,8 @@ class LearnerChoice:
     the shared values of TRPO (rollout ``ppo_n_steps`` x ``n_envs``, ``ppo_gamma``,
     ``ppo_gae_lambda``, ``ppo_net_arch``, ``ppo_activation``, ``ppo_log_std_init``, and the
     critic's Adam ``ppo_learning_rate`` and minibatch ``ppo_batch_size``).  PPO-only fields
-    (``ppo_lr_schedule``, ``ppo_lr_horizon``, ``ppo_clip_range_vf``) must stay at their
-    defaults under TRPO;
+    (``ppo_lr_schedule``, ``ppo_lr_horizon``, ``ppo_clip_range_vf``, ``rollout_mode_prob``)
+    must stay at their defaults under TRPO;
     ``ppo_n_epochs``, ``ppo_clip_range``, ``ppo_ent_coef``, ``ppo_vf_coef`` and
     ``ppo_max_grad_norm`` have no TRPO meaning and are not read.
 
@@ -230,6 +238,8 @@ class LearnerChoice:
             if getattr(self, "ppo_lr_schedule", "constant") != "constant":
                 raise ValueError("ppo_lr_schedule='linear' is PPO's; with rl_algo='trpo' "
                                  "leave it 'constant'")
+            if getattr(self, "rollout_mode_prob", 0.0) != 0.0:
+                raise ValueError("rollout_mode_prob is PPO's; with rl_algo='trpo' leave it 0")
             if getattr(self, "ppo_clip_range_vf", None) is not None:
                 raise ValueError("ppo_clip_range_vf is PPO's; with rl_algo='trpo' leave it "
                                  "None")

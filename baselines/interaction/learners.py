@@ -10,8 +10,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines.interaction.config import InteractionConfig
@@ -88,20 +91,57 @@ def policy_kwargs(cfg: InteractionConfig) -> dict[str, Any]:
                 log_std_init=cfg.ppo_log_std_init)
 
 
+class ModeMixPolicy(ActorCriticPolicy):
+    """SB3's actor-critic policy whose rollout steps take the mean action with probability
+    ``mode_prob`` (per row, from its own seeded stream) and a sample otherwise; the log-prob
+    is that of the action taken, as the DRIL repository's ``act`` computes it."""
+
+    def __init__(self, *args: Any, mode_prob: float = 0.0, mode_seed: int = 0,
+                 **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.mode_prob = float(mode_prob)
+        self._mode_rng = np.random.default_rng(mode_seed)
+
+    def forward(self, obs: torch.Tensor, deterministic: bool = False):
+        if deterministic or self.mode_prob == 0.0:
+            return super().forward(obs, deterministic)
+        features = self.extract_features(obs)
+        if self.share_features_extractor:
+            latent_pi, latent_vf = self.mlp_extractor(features)
+        else:
+            latent_pi = self.mlp_extractor.forward_actor(features[0])
+            latent_vf = self.mlp_extractor.forward_critic(features[1])
+        values = self.value_net(latent_vf)
+        dist = self._get_action_dist_from_latent(latent_pi)
+        sample, mode = dist.get_actions(deterministic=False), dist.get_actions(deterministic=True)
+        take_mode = torch.as_tensor(self._mode_rng.random(len(obs)) < self.mode_prob)
+        if sample.dim() > 1:
+            take_mode = take_mode.unsqueeze(-1)
+        actions = torch.where(take_mode, mode, sample)
+        log_prob = dist.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), values, log_prob
+
+
 def make_ppo(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
              cls: type[PPO] = PPO, **extra: Any) -> PPO:
     """SB3 PPO with ``cfg``'s settings on ``venv`` (seeded: torch, numpy, action space, env)."""
     lr: Any = cfg.ppo_learning_rate
     if cfg.ppo_lr_schedule == "linear":
         lr = BudgetLinearDecay(cfg.ppo_learning_rate, cfg.ppo_lr_horizon or sched.env_steps)
+    policy: Any = "MlpPolicy"
+    kwargs = policy_kwargs(cfg)
+    if cfg.rollout_mode_prob > 0:
+        # its own stream: the run's other random draws stay as they were without it
+        policy = ModeMixPolicy
+        kwargs.update(mode_prob=cfg.rollout_mode_prob, mode_seed=seed + 7_919)
     model = cls(
-        "MlpPolicy", venv, n_steps=sched.n_steps,
+        policy, venv, n_steps=sched.n_steps,
         batch_size=minibatch(cfg, sched), n_epochs=cfg.ppo_n_epochs,
         learning_rate=lr, gamma=cfg.ppo_gamma,
         gae_lambda=cfg.ppo_gae_lambda, clip_range=cfg.ppo_clip_range,
         ent_coef=cfg.ppo_ent_coef, vf_coef=cfg.ppo_vf_coef, clip_range_vf=cfg.ppo_clip_range_vf,
         max_grad_norm=cfg.ppo_max_grad_norm,
-        policy_kwargs=policy_kwargs(cfg), seed=seed, device="cpu", verbose=0, **extra)
+        policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0, **extra)
     if isinstance(lr, BudgetLinearDecay):
         lr.model = model
     return model

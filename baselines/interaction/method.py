@@ -27,7 +27,8 @@ class InteractionMethod(Method):
     #: (scaled like them); each method sets its own, measured (see its class)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_200}
     #: config fields added after records were made, with the value the code had before
-    added_config_fields: ClassVar[dict[str, Any]] = {"ppo_lr_horizon": None}
+    added_config_fields: ClassVar[dict[str, Any]] = {"ppo_lr_horizon": None,
+                                                     "rollout_mode_prob": 0.0}
     pretrain_seconds: ClassVar[float] = 0.0
 
     @classmethod
