@@ -26,7 +26,7 @@ README = REPO / "README.md"
 DOCS = REPO / "docs"
 
 EXPERTS_BEGIN = ("<!-- experts:begin (generated: python -m bench.data.expert_table "
-                 "results/published/table2-paper) -->")
+                 "results/published/table2-paper results/published/experts-paper) -->")
 EXPERTS_END = "<!-- experts:end -->"
 
 _FENCE = re.compile(r"^```.*?^```", re.S | re.M)
@@ -104,9 +104,11 @@ def test_experts_page_table_is_the_generators_output():
 
     text = (DOCS / "experts.md").read_text()
     start, end = text.index(EXPERTS_BEGIN) + len(EXPERTS_BEGIN), text.index(EXPERTS_END)
-    assert text[start:end].strip("\n") == "\n".join(rows([PUBLISHED / "table2-paper"])), (
+    folders = [PUBLISHED / "table2-paper", PUBLISHED / "experts-paper"]
+    assert text[start:end].strip("\n") == "\n".join(rows(folders)), (
         "docs/experts.md's table differs from `python -m bench.data.expert_table "
-        "results/published/table2-paper`; paste that command's output between the markers")
+        "results/published/table2-paper results/published/experts-paper`; paste that "
+        "command's output between the markers")
 
 
 def test_every_relative_link_points_to_an_existing_file_and_heading():
