@@ -700,8 +700,8 @@ def test_profiles_draw_every_label_of_a_suite_with_a_readable_legend(modern_dir,
     prof = aggregate.performance_profiles(report.cells, "modern", taus, reps=REPS)
     assert set(prof) == set(MODERN)
     drawn = []
-    real_save = figures._save
-    monkeypatch.setattr(figures, "_save",
+    real_save = figures.save
+    monkeypatch.setattr(figures, "save",
                         lambda fig, *a: drawn.append(fig) or real_save(fig, *a))
     out = figures.draw_figures(report.agg, "modern", modern_dir / "figs", (prof, taus))
     assert any(f.png.name == "modern_profiles.png" and f.png.is_file() for f in out)
