@@ -84,8 +84,9 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
         first_id, first = next(iter(stale.items()))
         verb = "kept, marked stale" if include_stale else "left out of every table"
         notes.append(f"{len(stale)} stale record(s) {verb}: made under another definition of "
-                     f"their cell (e.g. {first_id}: {first}); `bench run ... --rerun-stale` "
-                     "recomputes them")
+                     f"their cell, or superseded by a changed suite row (e.g. {first_id}: "
+                     f"{first}); `bench run ... --rerun-stale` recomputes them (a superseded "
+                     "row's new cells need only `bench run`)")
         if include_stale:
             cells.loc[cells["cell_id"].isin(stale), "label"] += " [stale]"
         else:
