@@ -30,10 +30,12 @@ over.  All noisy demonstrations are used, no screening (paper, appendix A.3).
    to False here.  The reference's PPO decays its learning rate linearly and clips the value
    loss: ``ppo_lr_schedule="linear"`` and ``ppo_clip_range_vf=0.2`` give that (SB3's clip
    takes the clipped loss alone); the defaults stay SB3's constant rate and unclipped loss.
-   The reference decays over its 20M env steps (``ppo_lr_horizon``), not over ours.
-5. Not reproduced: the reference's policy, built with ``dril=True``, takes the mean action
-   instead of a sample at a random 10% of rollout steps (``epsilon = 0.1``, hard-coded); SB3
-   samples at every step (its GAIL, which Table 1's "GAIL" row follows, shares it).
+   The reference decays over its 20M env steps, not over ours (``ppo_lr_horizon``), and does
+   not clip the scaled reward (``vecnorm_reward_clip``).
+5. The reference's policy, built with ``dril=True``, takes the mean action instead of a
+   sample at a random 10% of rollout steps (``epsilon = 0.1``, hard-coded):
+   ``rollout_mode_prob=0.1``.  The defaults keep SB3's (0: a sample at every step); Table 1's
+   row (:data:`bench.harness.suites.PAPER_DRIL`) sets all of these.
 
 Budget on Hopper: the reference runs DRIL for 20M env steps; our ``paper`` profile gives 1M
 (``quick`` 200k), as to every interaction method of Table 1.

@@ -13,7 +13,9 @@ convention are in ``baselines/interaction/``.  Two suite rows (``table1``):
   clamped to the bounds there; a 2 x 10 tanh discriminator on raw inputs, Adam 1e-3; 5 passes
   of minibatches of 128 over each rollout's agent samples (10 in the first 10 rounds); the
   loss is the sum of the two classes' mean BCE and the penalty; PPO with raw observations,
-  linear learning-rate decay and a clipped value loss.  The overrides are
+  a learning rate decaying linearly over the repository's 10M env steps (so a 1M budget keeps
+  90% of it) and a clipped value loss; the policy takes its mean action at a random 10% of
+  rollout steps, as every policy of that repository does.  The overrides are
   :data:`bench.harness.suites.PAPER_GAIL`.
 * ``GAIL(imitation)``: the library's defaults, reward ``-log(1 - D) = softplus(logit)`` (always
   positive: on Hopper a survival bonus), ``RunningNorm`` inputs, 2 x 100 tanh, one update per

@@ -263,7 +263,8 @@ PAPER_GAIL: tuple[tuple[str, Any], ...] = (
     ("disc_input_norm", False), ("demo_batch_size", 128), ("disc_epochs", 5),
     ("disc_warmup_rounds", 10), ("disc_warmup_epochs", 10),
     ("normalize_obs", False), ("normalize_reward", True), ("vecnorm_reward_clip", 1e9),
-    ("ppo_lr_schedule", "linear"), ("ppo_clip_range_vf", 0.2),
+    ("ppo_lr_schedule", "linear"), ("ppo_lr_horizon", 10_000_000), ("ppo_clip_range_vf", 0.2),
+    ("rollout_mode_prob", 0.1),
 )
 
 #: the RL learner of Wu et al.'s reference (kristery/Imitation-Learning-from-Imperfect-
@@ -285,9 +286,15 @@ PAPER_WU_TRPO: tuple[tuple[str, Any], ...] = (
 #: 2IWIL's classifier as the reference code trains it (batch-averaged loss, raw inputs)
 PAPER_2IWIL: tuple[tuple[str, Any], ...] = (("classifier_loss", "reference"),
                                            ("classifier_standardize", False), *PAPER_WU_TRPO)
-#: DRIL's PPO as the reference runs it (linear lr decay, clipped value loss)
+#: DRIL's PPO as the reference runs it: the learning rate decays linearly over the
+#: reference's own 20M env steps (so a 1M-step budget keeps 95% of it), the value loss is
+#: clipped, the return-std reward scaling is not clipped, and the policy takes its mean
+#: action at a random 10% of rollout steps (hard-coded in that repository's policy)
 PAPER_DRIL: tuple[tuple[str, Any], ...] = (("ppo_lr_schedule", "linear"),
-                                          ("ppo_clip_range_vf", 0.2))
+                                          ("ppo_lr_horizon", 20_000_000),
+                                          ("ppo_clip_range_vf", 0.2),
+                                          ("vecnorm_reward_clip", 1e9),
+                                          ("rollout_mode_prob", 0.1))
 
 MUJOCO = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4", "Ant-v4")
 DISCRETE = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v2")
