@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import re
 
+from bench.core.task_names import base_task
+
 #: Table 1 method columns, in the paper's order ("Ours" is our label "BCND").
 TABLE1_METHODS: tuple[str, ...] = ("IC-GAIL", "2IWIL", "T-REX", "GAIL", "DRIL", "BCND")
 
@@ -95,7 +97,7 @@ PAPER_TABLES: dict[str, dict[tuple[str, str], tuple[float, float]]] = {
 def paper_value(suite: str, label: str, task: str) -> tuple[float, float] | None:
     """The paper's (mean, std) for ``label`` on ``task`` in ``suite``'s table, or None."""
     # a named expert's cells (``"Hopper-v4@sb3-default"``) are compared with the same paper entry
-    return PAPER_TABLES.get(suite, {}).get((label, our_task(task.split("@")[0])))
+    return PAPER_TABLES.get(suite, {}).get((label, our_task(base_task(task))))
 
 
 def label_order(labels: list[str] | set[str], suite: str = "") -> list[str]:
@@ -111,5 +113,4 @@ def task_order(tasks: list[str] | set[str], suite: str = "") -> list[str]:
     known = TABLE1_TASKS if suite == "table1" else TABLE2_TASKS
     rank = {name: i for i, name in enumerate(known)}
     # a task's named experts follow it (``"Hopper-v4@sb3-default"`` after ``"Hopper-v4"``)
-    return sorted(set(tasks), key=lambda s: (rank.get(s.split("@")[0], len(rank)),
-                                             s.split("@")[0], s))
+    return sorted(set(tasks), key=lambda s: (rank.get(base_task(s), len(rank)), base_task(s), s))

@@ -27,6 +27,7 @@ from pathlib import Path
 import pandas as pd
 
 from bench.core.errors import BenchError
+from bench.core.task_names import split_task_name, task_name
 from bench.harness.records import read_records
 from reports import paper
 from reports.aggregate import KEYS, ok_cells, records_frame
@@ -174,8 +175,8 @@ def _num(value: float) -> str:
 def _short(task: str) -> str:
     """``"HalfCheetah-v4"`` -> ``"HalfCheetah"`` (the index lines are long enough), and
     ``"Hopper-v4@sb3-default"`` -> ``"Hopper@sb3-default"``."""
-    base, sep, expert = task.partition("@")
-    return _VERSION.sub("", base) + sep + expert
+    base, expert = split_task_name(task)
+    return task_name(_VERSION.sub("", base), expert)
 
 
 def _select(agg: pd.DataFrame, pick: Pick, labels: str = "same") -> pd.DataFrame:

@@ -87,6 +87,25 @@ def test_experts_axis_adds_cells_and_keeps_the_shipped_ids(named_root):
     assert "cartpolev1-copy-" in dataset_id(named[0])
 
 
+def test_task_names_spell_the_shipped_expert_one_way(named_root):
+    """``"<task>@shipped"`` is the plain task everywhere: the same cells, ids and expert."""
+    from bench.core.task_names import base_task, split_task_name, task_name
+
+    assert split_task_name("Hopper-v4") == split_task_name("Hopper-v4@shipped") == (
+        "Hopper-v4", "shipped")
+    assert split_task_name("Hopper-v4@sb3-default") == ("Hopper-v4", "sb3-default")
+    assert base_task("Hopper-v4@sb3-default") == "Hopper-v4"
+    assert (task_name("Hopper-v4"), task_name("Hopper-v4", "copy")) == ("Hopper-v4",
+                                                                        "Hopper-v4@copy")
+    smoke = PROFILES.spec("smoke")
+    rows = (Variant("bc-single", "BC-Single"),)
+    plain = Suite("t-exp", "x", rows, ("CartPole-v1",), eps=(0.2,), n_pairs=(300,))
+    spelled = Suite("t-exp", "x", rows, ("CartPole-v1@shipped",), eps=(0.2,), n_pairs=(300,))
+    kept = Suite("t-exp", "x", rows, ("CartPole-v1@copy",), eps=(0.2,), n_pairs=(300,))
+    assert [c.cell_id for c in spelled.cells(smoke)] == [c.cell_id for c in plain.cells(smoke)]
+    assert {c.expert for c in kept.cells(smoke)} == {"copy"}
+
+
 def test_named_expert_cells_use_its_card(named_root, tmp_path, monkeypatch):
     """End to end: the named expert's cell is normalised by its own card (the copy's expert
     reference is twice as far from random, so the same returns score half as much)."""

@@ -431,6 +431,28 @@ def write_card(task: Task, n_episodes: int = 100, base_seed: int = 0) -> dict:
     return card
 
 
+def _trained_candidate(task: Task, run: str) -> Path:
+    """The folder of ``task``'s trained candidate ``run`` (one-line error if it has none)."""
+    src = candidate_dir(task, run)
+    if not (src / "policy.pt").exists():
+        have = ", ".join(list_candidates(task)) or "none"
+        raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
+                         f"train one with `bench experts train {task.name} --run {run}`")
+    return src
+
+
+def _stage_expert(src: Path, stage: Path, card: dict, checkpoints: bool) -> None:
+    """Fill the new folder ``stage``: ``src``'s weights and training metadata (and its
+    training checkpoints if ``checkpoints``, so `--resume` continues it), then ``card``."""
+    stage.mkdir(parents=True)
+    for f in SHIPPED_FILES:
+        if f != "card.json" and (src / f).exists():
+            shutil.copy2(src / f, stage / f)
+    if checkpoints and (src / "_checkpoints").is_dir():
+        shutil.copytree(src / "_checkpoints", stage / "_checkpoints")
+    atomic_write_text(stage / "card.json", json.dumps(card, indent=2, default=str))
+
+
 def name_expert(task: Task, run: str, name: str, n_episodes: int = 100) -> dict:
     """Make candidate ``run`` the named expert ``name`` of ``task`` (task name
     ``"<task>@<name>"``, folder ``datasets/experts/named/<task>/<name>/``); returns its card.
@@ -443,11 +465,7 @@ def name_expert(task: Task, run: str, name: str, n_episodes: int = 100) -> dict:
     if not valid_expert_name(name):
         raise InputError(f"--as {name!r}: a named expert's name is letters, digits, '-' or '_' "
                          "and not 'shipped' (e.g. --as sb3-default)")
-    src = candidate_dir(task, run)
-    if not (src / "policy.pt").exists():
-        have = ", ".join(list_candidates(task)) or "none"
-        raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
-                         f"train one with `bench experts train {task.name} --run {run}`")
+    src = _trained_candidate(task, run)
     named = task.with_expert(name)
     live = named.expert_dir
     if live.exists():
@@ -456,11 +474,7 @@ def name_expert(task: Task, run: str, name: str, n_episodes: int = 100) -> dict:
     card = measure_card(named, src, n_episodes)
     stage = live.parent / f".{name}.name-{uuid.uuid4().hex[:8]}"
     try:
-        stage.mkdir(parents=True)
-        for f in SHIPPED_FILES:
-            if f != "card.json" and (src / f).exists():
-                shutil.copy2(src / f, stage / f)
-        atomic_write_text(stage / "card.json", json.dumps(card, indent=2, default=str))
+        _stage_expert(src, stage, card, checkpoints=False)
         os.rename(stage, live)
     except OSError as exc:
         raise StorageError(f"could not write the named expert {live} ({exc.strerror}); nothing "
@@ -478,11 +492,7 @@ def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
     one atomic exchange, so a reader sees the old expert or the new one, never a mix.  The
     replaced expert becomes the candidate ``previous-<UTC time>``.
     """
-    src = candidate_dir(task, run)
-    if not (src / "policy.pt").exists():
-        have = ", ".join(list_candidates(task)) or "none"
-        raise InputError(f"{task.name} has no trained candidate {run!r} (candidates: {have}); "
-                         f"train one with `bench experts train {task.name} --run {run}`")
+    src = _trained_candidate(task, run)
     card = measure_card(task, src, n_episodes)
     root = task.expert_dir.parent
     stage = root / f".{task.name}.promote-{uuid.uuid4().hex[:8]}"
@@ -491,13 +501,7 @@ def promote(task: Task, run: str, n_episodes: int = 100) -> dict:
                                      + f"-{uuid.uuid4().hex[:6]}")
     swapped = False
     try:
-        stage.mkdir(parents=True)
-        for name in SHIPPED_FILES:
-            if name != "card.json" and (src / name).exists():
-                shutil.copy2(src / name, stage / name)
-        if (src / "_checkpoints").is_dir():  # so `--resume` continues the new expert
-            shutil.copytree(src / "_checkpoints", stage / "_checkpoints")
-        atomic_write_text(stage / "card.json", json.dumps(card, indent=2, default=str))
+        _stage_expert(src, stage, card, checkpoints=True)
         backup.parent.mkdir(parents=True, exist_ok=True)
         if not live.exists():
             os.rename(stage, live)

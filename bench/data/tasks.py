@@ -24,11 +24,10 @@ import numpy as np
 from bench.core.errors import ExpertError, InputError
 from bench.core.provenance import REPO_ROOT
 from bench.core.registry import Registry
+from bench.core.task_names import SHIPPED, split_task_name, task_name
 from bench.data import acrobot
 
 EXPERTS_DIR = Path(os.environ.get("NOISYIL_EXPERTS", REPO_ROOT / "datasets" / "experts"))
-#: the expert a plain task name means
-SHIPPED = "shipped"
 #: folder of the named experts: ``<NAMED_DIR>/<Task>/<expert>/``
 NAMED_DIR = "named"
 
@@ -69,12 +68,11 @@ class Task:
     @property
     def base(self) -> str:
         """The registered task name, without the expert (``"Hopper-v4"``)."""
-        return self.name.split("@", 1)[0]
+        return split_task_name(self.name)[0]
 
     def with_expert(self, expert: str) -> Task:
         """This task with the expert ``expert`` (``"shipped"`` for the shipped one)."""
-        name = self.base if expert == SHIPPED else f"{self.base}@{expert}"
-        return Task(name, self.env_id, self.family, expert)
+        return Task(task_name(self.base, expert), self.env_id, self.family, expert)
 
     def make_env(self, **kwargs) -> gym.Env:
         """A fresh environment instance (with its registered time limit)."""
@@ -209,9 +207,9 @@ def valid_expert_name(expert: str) -> bool:
 def get_task(name: str) -> Task:
     """The registered task called ``name``, or ``"<task>@<expert>"`` for a named expert
     (one-line error listing known tasks, or the task's named experts, otherwise)."""
-    base, sep, expert = name.partition("@")
+    base, expert = split_task_name(name)
     task = TASKS.spec(base)
-    if not sep or expert == SHIPPED:
+    if expert == SHIPPED:
         return task
     if not valid_expert_name(expert):
         raise InputError(f"task {name!r}: expert name {expert!r} must be letters, digits, '-' "

@@ -7,6 +7,8 @@ training rates (``estimate_seconds`` / ``estimate_basis`` of each method class).
 
 from __future__ import annotations
 
+from bench.core.task_names import base_task
+
 #: evaluation env steps/s per task (16 envs, one batched policy call per step, both acting
 #: protocols): medians of the published records' ``eval_steps_per_s``
 #: (results/published/*/records as of commit 62fe8fe); other tasks take the slowest
@@ -39,5 +41,5 @@ def split_slowdown(n_envs: int) -> float:
 def env_step_extra_seconds(task: str) -> float:
     """Seconds per env step that ``task`` costs beyond Hopper (negative where cheaper), from
     the evaluation rates (an env step plus a small policy call)."""
-    rate = EVAL_STEPS_PER_S.get(task.split("@")[0], EVAL_STEPS_PER_S_OTHER)
+    rate = EVAL_STEPS_PER_S.get(base_task(task), EVAL_STEPS_PER_S_OTHER)
     return 1.0 / rate - 1.0 / EVAL_STEPS_PER_S[REFERENCE_TASK]

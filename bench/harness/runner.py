@@ -22,6 +22,7 @@ from pathlib import Path
 from bench.core.atomic import sweep_temp_files
 from bench.core.errors import BenchError, InputError, StaleRecordsError
 from bench.core.provenance import git_commit
+from bench.core.task_names import base_task
 from bench.harness.access import clean_pairs
 from bench.harness.cells import clean_spec, dataset_spec, make_method
 from bench.harness.cost_rates import (
@@ -256,7 +257,7 @@ def estimate(profile: Profile, cells: list[Cell]) -> Estimate:
                  ) * min(profile.curve_episodes, profile.eval_episodes)
         steps = (profile.eval_episodes + curve) * per_episode * 2
         eval_steps += steps
-        eval_s += steps / EVAL_STEPS_PER_S.get(c.task.split("@")[0], EVAL_STEPS_PER_S_OTHER)
+        eval_s += steps / EVAL_STEPS_PER_S.get(base_task(c.task), EVAL_STEPS_PER_S_OTHER)
     build_pairs, hashes = 0, {}
     specs = {dataset_spec(c): c for c in cells}
     for c in cells:  # clean expert sets of the methods given one

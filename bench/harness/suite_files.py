@@ -107,16 +107,17 @@ def load_suite_file(path: str | Path) -> Suite:
 def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
     """The suite's coordinates (tasks, noises, eps, n_pairs), run count and profile."""
     from bench.core.registry import UnknownNameError
+    from bench.core.task_names import base_task, task_name
     from bench.data.tasks import SHIPPED, TASKS, get_task
 
     tasks = _list(f"{at} tasks", raw["tasks"], str)
     experts = _list(f"{at} experts", raw.get("experts", [SHIPPED]), str)
     for t in tasks:
-        if t.partition("@")[0] not in TASKS:
+        if base_task(t) not in TASKS:
             raise InputError(f"{at} tasks: unknown task {t!r} (known: {', '.join(TASKS)})")
         for e in experts:
             try:
-                get_task(t if e == SHIPPED else f"{t}@{e}")
+                get_task(task_name(t, e))
             except (InputError, UnknownNameError) as exc:
                 raise InputError(f"{at} experts: {exc}") from None
     noises = _noises(raw.get("noises", ["uniform"]), tasks, at)

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench.core.errors import InputError
 from bench.core.registry import Registry
+from bench.core.task_names import SHIPPED, base_task, split_task_name, task_name
 
 if TYPE_CHECKING:
     from bench.data.datasets import DatasetSpec
@@ -98,7 +99,7 @@ def report_acting(profile: str, task: str) -> str:
     deterministic for a profile or task this code no longer defines."""
     from bench.data.tasks import TASKS
 
-    base = task.split("@")[0]  # a named expert's task acts like its base task
+    base = base_task(task)  # a named expert's task acts like its base task
     if profile not in PROFILES or base not in TASKS:
         return "deterministic"
     spec = PROFILES.spec(profile)
@@ -185,7 +186,7 @@ class Cell:
     @property
     def expert(self) -> str:
         """The expert whose demonstrations the cell uses: ``"shipped"`` or a named one."""
-        return self.task.partition("@")[2] or "shipped"
+        return split_task_name(self.task)[1]
 
 
 def eps_slug(eps: float | tuple[float, ...] | None) -> str:
@@ -229,7 +230,7 @@ class Suite:
     #: the experts whose demonstrations each task's cells use: "shipped" or named experts
     #: (``datasets/experts/named/<task>/<name>/``); a named expert's cells have the task
     #: ``"<task>@<name>"``, so the shipped expert's cell ids are the same with or without it
-    experts: tuple[str, ...] = ("shipped",)
+    experts: tuple[str, ...] = (SHIPPED,)
 
     def cells(self, profile: Profile) -> list[Cell]:
         """Every cell of the suite under ``profile``, in a stable order."""
@@ -243,7 +244,9 @@ class Suite:
 
         noises = [str(NoiseSpec.of(n)) for n in self.noises]
         out = []
-        tasks = [t if e == "shipped" else f"{t}@{e}" for t in self.tasks for e in self.experts]
+        # "<task>@shipped" is the plain name; a task that names its expert keeps it
+        tasks = [task_name(*split_task_name(t)) if e == SHIPPED else task_name(base_task(t), e)
+                 for t in self.tasks for e in self.experts]
         for task in tasks:
             for noise in noises:
                 for eps in self.eps:
