@@ -205,6 +205,11 @@ def _cmd_perf(args: argparse.Namespace) -> None:
         from bench.perf import offline_il
 
         offline_il.run(quick=args.quick)
+    elif args.what == "profile":
+        from bench.perf import profile
+
+        profile.run(suite=args.suite, label=args.label, task=args.task,
+                    env_steps=args.env_steps, sets=tuple(args.set or ()))
 
 
 def _cmd_run(args: argparse.Namespace) -> None:
@@ -312,6 +317,17 @@ PERF_BENCHMARKS: dict[str, tuple[str, str]] = {
         "torch thread, in alternating rounds with each ratio taken within its round; and "
         "each method's paper-profile fit (its budget x its step cost) over BC-Single's "
         "paper fit (500 epochs).  Last line: `fit cost vs BC-Single: dwbc R, ...`."),
+    "profile": (
+        "where one interaction cell's fit spends its time, phase by phase",
+        "Fits one suite row (--suite, --label, --task; the paper profile, seed 0, the row's "
+        "overrides and any --set) for --env-steps env steps under a sampling profiler (the "
+        "fit's stack every 5 ms, each sample charged to the deepest known phase: environment "
+        "steps, the learned reward, normalisation, the policy's forward pass, rollout "
+        "bookkeeping, PPO / TRPO updates, interleaved BC, discriminator updates, and the "
+        "fixed fits before the interaction: DRIL's ensemble and warm start, T-REX's reward "
+        "nets, 2IWIL's classifier).  Prints seconds and share per phase and each phase at the "
+        "profile's budget (per-step phases scaled by budget / env steps, fixed ones as "
+        "measured).  Last line: `fit at budget: X min`."),
 }
 
 #: the options of ``bench perf``: flag -> (argparse keywords, {benchmark: what it sets there});
@@ -326,13 +342,19 @@ PERF_OPTIONS: dict[str, tuple[dict, dict[str, str]]] = {
         "offline-il": "2 rounds of 100 updates instead of 3 of 400"}),
     "--task": ({"default": "Hopper-v4"}, {
         "data": "the task whose dataset is built", "eval": "the task evaluated",
-        "interaction": "the task GAIL trains on"}),
+        "interaction": "the task GAIL trains on", "profile": "the task of the profiled cell"}),
     "--pairs": ({"type": _positive_int, "default": 50_000}, {
         "data": "pairs the measured dataset build collects"}),
     "--episodes": ({"type": _positive_int, "default": 64}, {
         "eval": "evaluation episodes of the expert, and again of the ensemble"}),
     "--envs": ({"type": _positive_int, "default": 8}, {
         "interaction": "environments the split rollout is spread across"}),
+    "--suite": ({"default": "table1"}, {"profile": "the suite whose row is profiled"}),
+    "--label": ({"default": "DRIL"}, {"profile": "the suite row (its label) profiled"}),
+    "--env-steps": ({"type": _positive_int, "default": 50_000}, {
+        "profile": "env steps of the profiled fit (the paper profile's budget cut to this)"}),
+    "--set": ({"action": "append", "default": None, "metavar": "METHOD.KEY=VALUE"}, {
+        "profile": "a config override of the profiled row, as `bench run --set`"}),
 }
 
 
@@ -340,7 +362,8 @@ def _add_perf_options(parser: argparse.ArgumentParser, benchmark: str | None) ->
     """The :data:`PERF_OPTIONS` on ``bench perf`` (``benchmark`` None) or on one benchmark;
     a benchmark's copies default to SUPPRESS, so ``bench perf --quick bcnd`` keeps working."""
     for flag, (kwargs, uses) in PERF_OPTIONS.items():
-        shown = "" if kwargs.get("action") == "store_true" else f" (default: {kwargs['default']})"
+        shown = ("" if kwargs.get("action") in ("store_true", "append")
+                 else f" (default: {kwargs['default']})")
         if benchmark is None:
             text = "; ".join(f"{name}: {what}" for name, what in uses.items()) + shown
             if flag == "--task":

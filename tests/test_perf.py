@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 
@@ -77,3 +78,59 @@ def test_perf_batching_quick_reports_every_batch_size(capsys):
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.startswith("per-fit cost vs one fit: x2 ")
     assert r["sizes"][1]["ratio"] == 1.0 and r["sizes"][2]["per_fit_s"] > 0
+
+
+def _busy(seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        sum(range(100))
+
+
+def _profiled_outer() -> None:
+    _busy(0.15)
+    _profiled_inner()
+
+
+def _profiled_inner() -> None:
+    _busy(0.15)
+
+
+def test_stack_sampler_charges_each_sample_to_the_deepest_phase():
+    from bench.perf.profile import OTHER, Phase, StackSampler
+
+    phases = (Phase("outer", "tests/test_perf.py", "_profiled_outer"),
+              Phase("inner", "tests/test_perf.py", "_profiled_inner"))
+    with StackSampler(phases, interval=0.002) as sampler:
+        _profiled_outer()
+        _busy(0.05)  # in neither phase
+    counts = sampler.counts
+    assert counts["outer"] > 0 and counts["inner"] > 0 and counts[OTHER] > 0
+    assert counts["outer"] + counts["inner"] > 2 * counts[OTHER]
+    assert sum(counts.values()) == sampler.samples
+    assert any("_busy" in where for where in sampler.other)
+
+
+def test_perf_profile_reads_a_suite_row_and_refuses_what_it_cannot_profile(tmp_path, capsys):
+    from bench.core.errors import InputError
+    from bench.perf import profile
+
+    suite = tmp_path / "tiny.toml"
+    suite.write_text('name = "tiny-profile"\ndescription = "x"\ntasks = ["CartPole-v1"]\n'
+                     'eps = [0.2]\nn_pairs = [300]\nseeds = 1\n'
+                     '[[variants]]\nmethod = "gail"\nlabel = "GAIL"\n'
+                     '[[variants]]\nmethod = "bc-single"\nlabel = "BC-Single"\n')
+    out = profile.run(suite=str(suite), label="GAIL", task="CartPole-v1", env_steps=2048)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith("fit at budget: ") and lines[-1].endswith(" min")
+    assert out["env_steps"] == 2048 and out["samples"] > 0
+    assert sum(r["share"] for r in out["phases"]) == pytest.approx(1.0)
+    assert {r["phase"] for r in out["phases"]} & {"environment steps (MuJoCo, wrappers)",
+                                                  "policy update (PPO)"}
+    assert profile.profile_cell(str(suite), "GAIL", "CartPole-v1", 2048,
+                                sets=("gail.disc_epochs=2",))["cell"] != out["cell"]
+    with pytest.raises(InputError, match="BC-Single does not interact"):
+        profile.profile_cell(str(suite), "BC-Single", "CartPole-v1", 2048)
+    with pytest.raises(InputError, match="no single row 'DRIL'.*GAIL"):
+        profile.profile_cell(str(suite), "DRIL", "CartPole-v1", 2048)
+    with pytest.raises(InputError, match="--env-steps must lie in"):
+        profile.profile_cell(str(suite), "GAIL", "CartPole-v1", 10**9)
