@@ -648,6 +648,36 @@ def test_paper_gail_fits_with_the_logit_reward(hopper_ds):
     assert acts.shape == (5, 3) and np.all(np.abs(acts) <= 1)
 
 
+@pytest.mark.parametrize("paper_form", [True, False])
+def test_gail_fits_the_same_without_the_policy_log_probs(hopper_ds, monkeypatch, paper_form):
+    """The discriminator minibatches skip imitation's policy pass for AIRL's log-probabilities;
+    GAIL ignores them, so a fit is bitwise what imitation's own batches give."""
+    from imitation.algorithms.adversarial.common import AdversarialTrainer
+
+    from baselines.interaction import adversarial
+    from bench.harness.access import method_input
+    from bench.harness.suites import PAPER_GAIL
+
+    load_methods()
+    cls = METHODS.spec("gail")
+    over = {**dict(PAPER_GAIL), "disc_warmup_rounds": 0} if paper_form else {}
+    cfg = cls.configure(PROFILES.spec("smoke"), {**over, "disc_epochs": 1})
+    data = method_input(hopper_ds, cls.needs, seed=0, env_step_budget=4096)
+    calls = []
+    original = AdversarialTrainer._get_log_policy_act_prob
+    monkeypatch.setattr(AdversarialTrainer, "_get_log_policy_act_prob",
+                        lambda self, o, a: calls.append(len(o)) or original(self, o, a))
+    obs = hopper_ds.observations[:64].astype(np.float32)
+    skipped = cls(cfg).fit(data)
+    acts = skipped.policy.act(obs, deterministic=True)
+    assert not calls  # the skip is in place: imitation's pass never ran
+    monkeypatch.setattr(adversarial, "without_policy_log_probs", lambda c: c)
+    full = cls(cfg).fit(data)
+    assert calls  # imitation's own batches computed them
+    np.testing.assert_array_equal(acts, full.policy.act(obs, deterministic=True))
+    assert skipped.info["disc_loss_last"] == full.info["disc_loss_last"]
+
+
 def test_reference_options_of_2iwil_and_trex():
     from baselines.confidence import cu_risk
     from baselines.trex import TREXReward

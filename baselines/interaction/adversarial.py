@@ -126,6 +126,26 @@ def disc_updates(cfg: AdversarialConfig, round_index: int, rollout: int, batch: 
     return epochs * max(1, rollout // batch)
 
 
+def without_policy_log_probs(cls: type) -> type:
+    """``cls`` (imitation's GAIL or a subclass) without the generator's log-probabilities of
+    every discriminator minibatch: imitation computes them (a policy pass over the batch)
+    for AIRL's discriminator, and GAIL's ignores them, so the records are unchanged (tested)
+    and each discriminator step is cheaper."""
+    from imitation.algorithms.adversarial.gail import GAIL
+
+    if not issubclass(cls, GAIL):
+        raise TypeError(f"{cls.__name__} is not a GAIL trainer; its discriminator may read "
+                        "the policy's log-probabilities")
+
+    class Trainer(cls):
+        def _get_log_policy_act_prob(self, obs_th: torch.Tensor, acts_th: torch.Tensor) -> None:
+            del obs_th, acts_th
+            return None
+
+    Trainer.__name__ = Trainer.__qualname__ = cls.__name__
+    return Trainer
+
+
 def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: Any,
                     n_demo_rows: int, trainer_cls: type | None = None,
                     **trainer_kwargs: Any) -> FitResult:
@@ -141,7 +161,7 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
     ppo = make_learner(cfg, venv, sched, data.seed)
     reward_net = basic_reward_net(cfg, data)
     batch = max(1, min(cfg.demo_batch_size, sched.rollout, n_demo_rows))
-    cls = trainer_cls or GAIL
+    cls = without_policy_log_probs(trainer_cls or GAIL)
     with tempfile.TemporaryDirectory(prefix="noisyil-gail-") as tmp:
         trainer = cls(
             demonstrations=demonstrations, demo_batch_size=batch, venv=venv, gen_algo=ppo,
