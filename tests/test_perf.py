@@ -108,6 +108,12 @@ def test_stack_sampler_charges_each_sample_to_the_deepest_phase():
     assert counts["outer"] + counts["inner"] > 2 * counts[OTHER]
     assert sum(counts.values()) == sampler.samples
     assert any("_busy" in where for where in sampler.other)
+    # a fixed phase (a fit before the interaction) owns what it calls
+    fixed = (Phase("outer", "tests/test_perf.py", "_profiled_outer", per_step=False),
+             phases[1])
+    with StackSampler(fixed, interval=0.002) as sampler:
+        _profiled_outer()
+    assert sampler.counts["outer"] > 0 and sampler.counts["inner"] == 0
 
 
 def test_perf_profile_reads_a_suite_row_and_refuses_what_it_cannot_profile(tmp_path, capsys):

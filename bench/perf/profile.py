@@ -4,7 +4,9 @@ The cell is a suite row as the runner defines it (overrides and ``--set`` includ
 Table 1's DRIL on Hopper, seed 0) with its env-step budget cut to ``--env-steps``, so a
 1M-step method can be read in minutes.  A sampling profiler (a thread that reads the fit's
 stack every ``interval`` seconds; no tracing, so the fit runs at its own speed) charges each
-sample to the deepest of the :data:`PHASES` on the stack, or to "other".  Torch and MuJoCo
+sample to the outermost *fixed* phase on the stack if there is one (a fit before the
+interaction owns everything it calls, e.g. DRIL's warm start its BC steps), else to the
+deepest of the :data:`PHASES` on the stack, else to "other".  Torch and MuJoCo
 release the GIL in their kernels, so a sample taken there lands on the Python frame that
 called them.
 
@@ -42,7 +44,7 @@ class Phase:
     per_step: bool = True
 
 
-#: innermost first is not required: a sample goes to the deepest matching frame
+#: matched by file and function name; a sample goes to its outermost fixed phase, else its deepest
 PHASES: tuple[Phase, ...] = (
     Phase("environment steps (MuJoCo, wrappers)", "vec_env/dummy_vec_env.py", "step_wait"),
     Phase("learned reward in rollouts", "imitation/rewards/reward_wrapper.py", "step_wait"),
@@ -69,12 +71,13 @@ OTHER = "other (setup, logging, Python between phases)"
 
 
 class StackSampler:
-    """Counts, every ``interval`` seconds, the deepest :data:`PHASES` entry on the stack of
-    the thread that entered it (``with StackSampler() as s: ...``; ``s.counts``)."""
+    """Counts, every ``interval`` seconds, the phase of the stack of the thread that entered
+    it (``with StackSampler() as s: ...``; ``s.counts``): its outermost fixed phase, else its
+    deepest :data:`PHASES` entry, else :data:`OTHER`."""
 
     def __init__(self, phases: tuple[Phase, ...] = PHASES, interval: float = 0.005) -> None:
         self.interval = interval
-        self._index = {(p.func, p.file): p.label for p in phases}
+        self._index = {(p.func, p.file): p for p in phases}
         self._funcs = {p.func for p in phases}
         self.counts: Counter[str] = Counter()
         #: for the samples in no phase: the outermost frame below the sampler's entry
@@ -86,16 +89,21 @@ class StackSampler:
         self._thread: threading.Thread | None = None
 
     def _label(self, frame) -> str:
-        stack = []
+        stack, deepest, fixed = [], None, None
         while frame is not None:
             code = frame.f_code
             if code.co_name in self._funcs:
                 path = code.co_filename.replace("\\", "/")
-                for (func, file), label in self._index.items():
+                for (func, file), phase in self._index.items():
                     if func == code.co_name and path.endswith(file):
-                        return label
+                        deepest = deepest or phase
+                        fixed = phase if not phase.per_step else fixed
             stack.append(code)
             frame = frame.f_back
+        # what runs inside a fit before the interaction (DRIL's warm start takes BC steps)
+        # is that fit's cost; elsewhere the deepest phase names the work
+        if fixed is not None or deepest is not None:
+            return (fixed or deepest).label
         # the innermost frames say little (a tensor op); the ones two to four levels below
         # the fit say which part of it ran
         names = ["/".join(c.co_filename.replace("\\", "/").split("/")[-2:]) + ":" + c.co_name
