@@ -149,10 +149,13 @@ class DRILReward:
     """``reward_fn(obs, acts, next_obs, dones)``: +1 where the cost is within the threshold
     (the demonstrations' 98th percentile), else -1; scored at (s_t, a_t)."""
 
-    def __init__(self, cost: DisagreementCost, threshold: float) -> None:
-        """``threshold``: the clipping quantile of the demonstrations' cost."""
+    def __init__(self, cost: DisagreementCost, threshold: float,
+                 demo_positive: float = float("nan")) -> None:
+        """``threshold``: the clipping quantile of the demonstrations' cost;
+        ``demo_positive``: the share of demonstration pairs it rewards +1."""
         self.cost = cost
         self.threshold = float(threshold)
+        self.demo_positive = float(demo_positive)
 
     def __call__(self, obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray,
                  dones: np.ndarray) -> np.ndarray:
@@ -164,7 +167,9 @@ def clipped_reward(members: list[EnsemblePolicy], obs: np.ndarray, acts: np.ndar
                    action_space: gym.Space, quantile: float) -> DRILReward:
     """The DRIL reward with its threshold measured on the demonstrations (obs, acts)."""
     cost = DisagreementCost(members, action_space)
-    return DRILReward(cost, float(np.quantile(cost.batched(obs, acts), quantile)))
+    demo = cost.batched(obs, acts)
+    threshold = float(np.quantile(demo, quantile))
+    return DRILReward(cost, threshold, float((demo <= threshold).mean()))
 
 
 # --------------------------------------------------------------------------------------------
@@ -302,10 +307,9 @@ class DRIL(InteractionMethod):
         res = run_ppo_on_reward(cfg, data, reward, ppo_cls=BCRegularizedPPO,
                                 before_learn=warm_start, after_learn=bc_steps)
         member_steps = sum(m.total_member_grad_steps for m in members)
-        demo_cost = reward.cost.batched(obs, acts)
         info = {"rounds": res.info["rounds"], "rollout": res.info["rollout"],
                 "horizon": cfg.horizon, "threshold": reward.threshold,
-                "demo_reward_positive": float((demo_cost <= reward.threshold).mean()),
+                "demo_reward_positive": reward.demo_positive,
                 "warm_start_loss": warm["loss"], "warm_start_steps": warm["steps"],
                 "interleaved_bc_steps": res.info["interleaved_bc_steps"],
                 "ensemble_member_steps": member_steps}

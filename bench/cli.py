@@ -327,7 +327,7 @@ PERF_BENCHMARKS: dict[str, tuple[str, str]] = {
         "fixed fits before the interaction: DRIL's ensemble and warm start, T-REX's reward "
         "nets, 2IWIL's classifier).  Prints seconds and share per phase and each phase at the "
         "profile's budget (per-step phases scaled by budget / env steps, fixed ones as "
-        "measured).  Last line: `fit at budget: X min`."),
+        "measured).  Last line: `fit at budget: X s`."),
 }
 
 #: the options of ``bench perf``: flag -> (argparse keywords, {benchmark: what it sets there});

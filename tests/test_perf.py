@@ -127,7 +127,10 @@ def test_perf_profile_reads_a_suite_row_and_refuses_what_it_cannot_profile(tmp_p
                      '[[variants]]\nmethod = "bc-single"\nlabel = "BC-Single"\n')
     out = profile.run(suite=str(suite), label="GAIL", task="CartPole-v1", env_steps=2048)
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[-1].startswith("fit at budget: ") and lines[-1].endswith(" min")
+    assert lines[-1].startswith("fit at budget: ") and lines[-1].endswith(" s")
+    from bench.perf.ab import parse_figures
+
+    assert parse_figures(lines[-1])["fit at budget"] == pytest.approx(out["at_budget_s"], abs=0.1)
     assert out["env_steps"] == 2048 and out["samples"] > 0
     assert sum(r["share"] for r in out["phases"]) == pytest.approx(1.0)
     assert {r["phase"] for r in out["phases"]} & {"environment steps (MuJoCo, wrappers)",

@@ -13,9 +13,11 @@ called them.
 Each phase is either *per env step* (rollouts, updates, the learned reward, interleaved BC,
 discriminator steps: their time grows with the budget) or *fixed* (fits before the
 interaction: DRIL's ensemble and warm start, T-REX's reward nets, 2IWIL's classifier), and the
-report extrapolates the per-step phases to the profile's own budget, so the last line reads
-as the cell's full fit.  Learning-curve evaluations are not part of the fit profiled here
-(records time them separately, ``compute.curve_wall_s``).
+report extrapolates the per-step phases to the profile's own budget, so the last line
+(``fit at budget: X s``, which ``bench.perf.ab`` compares) reads as the cell's full fit.  A
+``--set`` that shrinks a fixed phase (``dril.ensemble_epochs=10``) is not scaled back: the
+fixed phases are reported as measured.  Learning-curve evaluations are not part of the fit
+profiled here (records time them separately, ``compute.curve_wall_s``).
 """
 
 from __future__ import annotations
@@ -207,5 +209,5 @@ def run(suite: str = "table1", label: str = "DRIL", task: str = "Hopper-v4",
         print("where the 'other' samples were (call path below the fit, seconds):")
         for where, seconds in out["other"]:
             print(f"  {seconds:6.1f} s  {where}")
-    print(f"fit at budget: {out['at_budget_s'] / 60:.1f} min")
+    print(f"fit at budget: {out['at_budget_s']:.1f} s")
     return out
