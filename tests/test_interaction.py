@@ -648,10 +648,42 @@ def test_paper_gail_fits_with_the_logit_reward(hopper_ds):
     assert acts.shape == (5, 3) and np.all(np.abs(acts) <= 1)
 
 
+def test_shuffled_batches_are_imitations_loader_batches(hopper_ds):
+    """Three passes of 128-pair batches: the same pairs in the same order as imitation's
+    loader, and the global torch generator left where the loader leaves it."""
+    import itertools
+
+    from imitation.algorithms import base
+    from imitation.util import util
+
+    from baselines.interaction.demos import ShuffledBatches, demo_transitions
+    from bench.harness.access import method_input
+
+    load_methods()
+    trans = demo_transitions(method_input(hopper_ds, METHODS.spec("gail").needs, seed=0,
+                                          env_step_budget=2048))
+    torch.manual_seed(3)
+    loader = util.endless_iter(base.make_data_loader(trans, 128))
+    ref = [next(loader) for _ in range(30)]
+    ref_state = torch.get_rng_state()
+    torch.manual_seed(3)
+    util.endless_iter(base.make_data_loader(trans, 128))  # construction draws as before
+    ours = itertools.chain.from_iterable(itertools.repeat(ShuffledBatches(trans, 128)))
+    mine = [next(ours) for _ in range(30)]
+    assert torch.equal(torch.get_rng_state(), ref_state)
+    for r, m in zip(ref, mine):
+        for k in ("obs", "acts", "next_obs", "dones"):
+            np.testing.assert_array_equal(np.asarray(r[k]), m[k])
+    with pytest.raises(ValueError, match="batch size 2000 must lie in 1..1500"):
+        ShuffledBatches(trans, 2000)
+
+
 @pytest.mark.parametrize("paper_form", [True, False])
-def test_gail_fits_the_same_without_the_policy_log_probs(hopper_ds, monkeypatch, paper_form):
-    """The discriminator minibatches skip imitation's policy pass for AIRL's log-probabilities;
-    GAIL ignores them, so a fit is bitwise what imitation's own batches give."""
+def test_gail_fits_the_same_as_with_imitations_own_batches(hopper_ds, monkeypatch, paper_form):
+    """The discriminator minibatches skip imitation's policy pass for AIRL's log-probabilities
+    (GAIL ignores them) and take the demonstrations from array slices instead of imitation's
+    per-pair collating loader (drawing the same random numbers): a fit is bitwise what
+    imitation's own batches give."""
     from imitation.algorithms.adversarial.common import AdversarialTrainer
 
     from baselines.interaction import adversarial
@@ -672,6 +704,7 @@ def test_gail_fits_the_same_without_the_policy_log_probs(hopper_ds, monkeypatch,
     acts = skipped.policy.act(obs, deterministic=True)
     assert not calls  # the skip is in place: imitation's pass never ran
     monkeypatch.setattr(adversarial, "without_policy_log_probs", lambda c: c)
+    monkeypatch.setattr(adversarial, "use_shuffled_batches", lambda *a: None)
     full = cls(cfg).fit(data)
     assert calls  # imitation's own batches computed them
     np.testing.assert_array_equal(acts, full.policy.act(obs, deterministic=True))

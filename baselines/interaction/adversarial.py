@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from baselines.interaction.config import AdversarialConfig
+from baselines.interaction.demos import use_shuffled_batches
 from baselines.interaction.envs import make_venv, normalizer
 from baselines.interaction.learners import (
     check_budget,
@@ -151,6 +152,7 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
                     **trainer_kwargs: Any) -> FitResult:
     """Train imitation's GAIL (or ``trainer_cls``) with SB3 PPO within the env-step budget."""
     from imitation.algorithms.adversarial.gail import GAIL
+    from imitation.data.types import Transitions
     from imitation.util import logger as imit_logger
     from imitation.util import networks
 
@@ -169,6 +171,8 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
             disc_opt_kwargs={"lr": cfg.disc_lr}, gen_train_timesteps=sched.rollout,
             custom_logger=imit_logger.configure(tmp, format_strs=[]),
             allow_variable_horizon=cfg.horizon == "variable", **trainer_kwargs)
+        if isinstance(demonstrations, Transitions):
+            use_shuffled_batches(trainer, demonstrations, batch)
         # the policy sees normalised observations; the discriminator's buffer stays raw
         ppo.set_env(normalizer(trainer.venv_train, cfg))
         disc_losses = []

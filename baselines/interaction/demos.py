@@ -46,3 +46,55 @@ def demo_transitions(data: MethodInput, rows: np.ndarray | None = None):
         return transitions_from_arrays(data.observations, data.actions, data.episode_starts,
                                        data.next_observations, data.terminations)
     return Transitions(infos=np.array([{}] * len(rows)), **demo_rows(data, rows))
+
+
+class ShuffledBatches:
+    """The demonstration batches of imitation's data loader (torch's ``DataLoader`` with
+    ``shuffle=True, drop_last=True``), sliced from arrays instead of collated pair by pair.
+
+    Every pass draws from the global torch generator exactly what that loader draws (its
+    iterator's base seed when the pass starts, then its sampler's seed for the permutation
+    at the first batch), so the batches, their order and every later random number are the
+    same, and a fit is bitwise unchanged (tested); the per-pair collation it skips was most
+    of the paper's GAIL discriminator step (``bench perf profile``).
+    """
+
+    def __init__(self, transitions, batch_size: int) -> None:
+        """``transitions``: imitation ``Transitions``; ``batch_size``: pairs per batch."""
+        self.fields = {k: np.asarray(getattr(transitions, k))
+                       for k in ("obs", "acts", "next_obs", "dones")}
+        self.infos = np.asarray(transitions.infos)
+        self.batch_size = int(batch_size)
+        self.n = len(self.fields["obs"])
+        if not 0 < self.batch_size <= self.n:
+            raise ValueError(f"batch size {batch_size} must lie in 1..{self.n} (the pairs)")
+
+    def __len__(self) -> int:
+        return self.n // self.batch_size
+
+    def __iter__(self):
+        import torch
+
+        torch.empty((), dtype=torch.int64).random_()  # the loader iterator's base seed
+        return self._batches()
+
+    def _batches(self):
+        import torch
+
+        seed = int(torch.empty((), dtype=torch.int64).random_().item())
+        perm = torch.randperm(self.n, generator=torch.Generator().manual_seed(seed)).numpy()
+        b = self.batch_size
+        for i in range(len(self)):
+            idx = perm[i * b:(i + 1) * b]
+            yield {**{k: v[idx] for k, v in self.fields.items()}, "infos": self.infos[idx]}
+
+
+def use_shuffled_batches(trainer, transitions, batch_size: int) -> None:
+    """Make imitation 1.0.1's adversarial ``trainer`` (just built on ``transitions``) draw its
+    demonstration batches from :class:`ShuffledBatches`; the loader's own first pass (its
+    emptiness check at construction) has already drawn its random numbers, as before."""
+    import itertools
+
+    batches = ShuffledBatches(transitions, batch_size)
+    trainer._demo_data_loader = batches
+    trainer._endless_expert_iterator = itertools.chain.from_iterable(itertools.repeat(batches))
