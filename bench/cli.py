@@ -377,9 +377,11 @@ def _add_perf_options(parser: argparse.ArgumentParser, benchmark: str | None) ->
 
 
 def _cmd_summary(args: argparse.Namespace) -> None:
+    from bench.harness.definition import stale_in_folder
     from reports import summary
 
-    sys.stdout.write(summary.run(Path(args.results), Path(args.update) if args.update else None))
+    sys.stdout.write(summary.run(Path(args.results), Path(args.update) if args.update else None,
+                                 stale_of=stale_in_folder))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -268,9 +269,19 @@ class Folder:
     agg: pd.DataFrame
 
 
-def read_folder(path: Path) -> Folder:
-    """Read ``path``'s records (their digests checked) into a :class:`Folder`."""
+#: ``stale_of(folder)``: the cell ids of its stale records ({id: reason}), which the summary
+#: leaves out as every report does (the command line passes the harness's
+#: ``stale_in_folder``; reports do not import the harness)
+StaleOf = Callable[[Path], Mapping[str, str]]
+
+
+def read_folder(path: Path, stale_of: StaleOf | None = None) -> Folder:
+    """Read ``path``'s records (their digests checked) into a :class:`Folder`, without the
+    stale ones that ``stale_of`` names."""
     frame = records_frame(read_records(path), acting="deterministic")
+    stale = stale_of(Path(path)) if stale_of is not None else {}
+    if stale:
+        frame = frame[~frame["cell_id"].isin(list(stale))].reset_index(drop=True)
     agg = means(frame)
     suites = sorted(set(agg["suite"])) if len(agg) else []
     return Folder(Path(path), int(agg["n"].sum()) if len(agg) else 0,
@@ -326,11 +337,12 @@ def table2_lines(table2: Folder | None, clean: Folder | None) -> list[str]:
     return lines
 
 
-def render(root: Path, base: Path | None = None) -> str:
+def render(root: Path, base: Path | None = None, stale_of: StaleOf | None = None) -> str:
     """The summary block (without its markers) for the published folders under ``root``;
-    links are relative to ``base`` (default: the current folder), the README's folder."""
+    links are relative to ``base`` (default: the current folder), the README's folder;
+    ``stale_of`` names each folder's stale records, left out."""
     base = Path.cwd() if base is None else Path(base)
-    folders = {p.name: read_folder(p) for p in published_folders(root)}
+    folders = {p.name: read_folder(p, stale_of) for p in published_folders(root)}
     lines = table2_lines(folders.get("table2-paper"), folders.get("table2-clean-paper"))
     if lines:
         lines.append("")
@@ -367,18 +379,18 @@ def block_of(text: str) -> str:
     return text[start + len(BEGIN):end].lstrip("\n")
 
 
-def run(results: Path, update: Path | None = None) -> str:
+def run(results: Path, update: Path | None = None, stale_of: StaleOf | None = None) -> str:
     """``bench summary``: the block for ``results`` (printed by the caller), or, with
     ``update``, that file's block replaced in place and a one-line note returned. Raises
     :class:`SummaryError` (one line, nothing written) for a bad folder or file."""
     results = Path(results)
     if update is None:
-        return render(results)
+        return render(results, stale_of=stale_of)
     update = Path(update)
     if not update.is_file():
         raise SummaryError(f"no file {update}; pass the README to update")
     old = update.read_text()
     block_of(old)  # the markers are checked before any record is read
-    new = splice(old, render(results, base=update.resolve().parent))
+    new = splice(old, render(results, base=update.resolve().parent, stale_of=stale_of))
     write_text(update, new)
     return f"{update}: summary {'unchanged' if new == old else 'updated'}\n"

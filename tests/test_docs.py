@@ -62,7 +62,9 @@ def _anchors(path: Path) -> set[str]:
 
 def test_readme_summary_is_the_generators_output():
     block = summary.block_of(README.read_text())
-    assert block == summary.render(PUBLISHED, base=REPO), (
+    from bench.harness.definition import stale_in_folder
+
+    assert block == summary.render(PUBLISHED, base=REPO, stale_of=stale_in_folder), (
         "README.md's results summary differs from the published records; run "
         "`bench summary results/published --update README.md`")
 
@@ -78,6 +80,14 @@ def test_every_headline_shows_its_reports_default_protocol():
             assert report_acting(d["profile"], d["task"]) == wanted[head.acting], (name, path.name)
             checked += 1
     assert checked > 0
+
+
+def test_summary_leaves_out_the_records_stale_of_names():
+    folder = PUBLISHED / "table2-paper"
+    first = sorted((folder / "records").glob("*.json"))[0].stem
+    every = summary.read_folder(folder)
+    fewer = summary.read_folder(folder, stale_of=lambda p: {first: "superseded"})
+    assert fewer.cells == every.cells - 1
 
 
 def test_summary_means_equal_the_reports_aggregate():
