@@ -149,8 +149,7 @@ class DRILReward:
     """``reward_fn(obs, acts, next_obs, dones)``: +1 where the cost is within the threshold
     (the demonstrations' 98th percentile), else -1; scored at (s_t, a_t)."""
 
-    def __init__(self, cost: DisagreementCost, threshold: float,
-                 demo_positive: float = float("nan")) -> None:
+    def __init__(self, cost: DisagreementCost, threshold: float, demo_positive: float) -> None:
         """``threshold``: the clipping quantile of the demonstrations' cost;
         ``demo_positive``: the share of demonstration pairs it rewards +1."""
         self.cost = cost

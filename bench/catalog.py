@@ -24,11 +24,12 @@ def listing(what: str) -> list[str]:
     if what == "tasks":
         import json
 
+        from bench.core.task_names import SHIPPED, task_name
         from bench.data.tasks import TASKS, get_task, named_experts
 
         lines = []
         # each task, then its named experts (``Hopper-v4@sb3-default``)
-        for n in [n for b in TASKS for n in (b, *(f"{b}@{e}" for e in named_experts(b)))]:
+        for n in [task_name(b, e) for b in TASKS for e in (SHIPPED, *named_experts(b))]:
             task = get_task(n)
             path = task.expert_dir / "card.json"
             if path.exists():

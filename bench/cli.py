@@ -321,7 +321,8 @@ PERF_BENCHMARKS: dict[str, tuple[str, str]] = {
         "where one interaction cell's fit spends its time, phase by phase",
         "Fits one suite row (--suite, --label, --task; the paper profile, seed 0, the row's "
         "overrides and any --set) for --env-steps env steps under a sampling profiler (the "
-        "fit's stack every 5 ms, each sample charged to the deepest known phase: environment "
+        "fit's stack every 5 ms, each sample charged to the outermost fit before the interaction "
+        "on its stack, else to the deepest known phase: environment "
         "steps, the learned reward, normalisation, the policy's forward pass, rollout "
         "bookkeeping, PPO / TRPO updates, interleaved BC, discriminator updates, and the "
         "fixed fits before the interaction: DRIL's ensemble and warm start, T-REX's reward "

@@ -673,7 +673,20 @@ def test_shuffled_batches_are_imitations_loader_batches(hopper_ds):
     assert torch.equal(torch.get_rng_state(), ref_state)
     for r, m in zip(ref, mine):
         for k in ("obs", "acts", "next_obs", "dones"):
+            assert np.asarray(r[k]).dtype == m[k].dtype
             np.testing.assert_array_equal(np.asarray(r[k]), m[k])
+    for size in (1500, 500):  # one batch a pass; batches that divide the pairs evenly
+        torch.manual_seed(4)
+        loader = util.endless_iter(base.make_data_loader(trans, size))
+        ref = [np.asarray(next(loader)["obs"]) for _ in range(4)]
+        ref_state = torch.get_rng_state()
+        torch.manual_seed(4)
+        util.endless_iter(base.make_data_loader(trans, size))
+        ours = itertools.chain.from_iterable(itertools.repeat(ShuffledBatches(trans, size)))
+        mine = [next(ours)["obs"] for _ in range(4)]
+        assert torch.equal(torch.get_rng_state(), ref_state)
+        for r, m in zip(ref, mine):
+            np.testing.assert_array_equal(r, m)
     with pytest.raises(ValueError, match="batch size 2000 must lie in 1..1500"):
         ShuffledBatches(trans, 2000)
 

@@ -104,6 +104,14 @@ def test_task_names_spell_the_shipped_expert_one_way(named_root):
     kept = Suite("t-exp", "x", rows, ("CartPole-v1@copy",), eps=(0.2,), n_pairs=(300,))
     assert [c.cell_id for c in spelled.cells(smoke)] == [c.cell_id for c in plain.cells(smoke)]
     assert {c.expert for c in kept.cells(smoke)} == {"copy"}
+    clash = Suite("t-exp", "x", rows, ("CartPole-v1@copy",), eps=(0.2,), n_pairs=(300,),
+                  experts=("shipped", "other"))
+    with pytest.raises(InputError, match="names its expert 'copy' and the experts axis"):
+        clash.cells(smoke)
+    from bench.data.tasks import get_task
+
+    with pytest.raises(InputError, match="expert name '' must be"):
+        get_task("CartPole-v1@")
 
 
 def test_named_expert_cells_use_its_card(named_root, tmp_path, monkeypatch):

@@ -91,10 +91,12 @@ class ShuffledBatches:
 
 def use_shuffled_batches(trainer, transitions, batch_size: int) -> None:
     """Make imitation 1.0.1's adversarial ``trainer`` (just built on ``transitions``) draw its
-    demonstration batches from :class:`ShuffledBatches`; the loader's own first pass (its
-    emptiness check at construction) has already drawn its random numbers, as before."""
+    demonstration batches from :class:`ShuffledBatches`; imitation's construction has already
+    drawn what its checks draw (three seeds: ``endless_iter``'s iterator test and its peek at
+    the first batch), as before."""
     import itertools
 
     batches = ShuffledBatches(transitions, batch_size)
     trainer._demo_data_loader = batches
+    # not ``util.endless_iter``: its checks would draw those seeds a second time
     trainer._endless_expert_iterator = itertools.chain.from_iterable(itertools.repeat(batches))

@@ -14,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+from bench.core.task_names import SHIPPED, task_name
 from bench.data.tasks import TASKS, get_task, named_experts
 
 # rl-baselines3-zoo PPO, 1M steps (MuJoCo numbers are its -v3 entries)
@@ -45,8 +46,7 @@ def rows(folders: list[Path] | None = None) -> list[str]:
            "| stand still (normalised) | BC-Single eps 0.3, det / stoch | rl-zoo PPO |",
            "|---|---|---|---|---|---|---|---|---|"]
     # each task's named experts (``Hopper-v4@sb3-default``) follow its shipped expert
-    for name in [n for base in TASKS for n in (base, *(f"{base}@{e}"
-                                                      for e in named_experts(base)))]:
+    for name in [task_name(base, e) for base in TASKS for e in (SHIPPED, *named_experts(base))]:
         task = get_task(name)
         path = task.expert_dir / "card.json"
         if not path.exists():

@@ -107,7 +107,7 @@ def load_suite_file(path: str | Path) -> Suite:
 def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
     """The suite's coordinates (tasks, noises, eps, n_pairs), run count and profile."""
     from bench.core.registry import UnknownNameError
-    from bench.core.task_names import base_task, task_name
+    from bench.core.task_names import base_task, cell_task
     from bench.data.tasks import SHIPPED, TASKS, get_task
 
     tasks = _list(f"{at} tasks", raw["tasks"], str)
@@ -117,7 +117,7 @@ def _grid(raw: dict[str, Any], at: str) -> dict[str, Any]:
             raise InputError(f"{at} tasks: unknown task {t!r} (known: {', '.join(TASKS)})")
         for e in experts:
             try:
-                get_task(task_name(t, e))
+                get_task(cell_task(t, e))
             except (InputError, UnknownNameError) as exc:
                 raise InputError(f"{at} experts: {exc}") from None
     noises = _noises(raw.get("noises", ["uniform"]), tasks, at)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench.core.errors import InputError
 from bench.core.registry import Registry
-from bench.core.task_names import SHIPPED, base_task, split_task_name, task_name
+from bench.core.task_names import SHIPPED, base_task, cell_task, split_task_name
 
 if TYPE_CHECKING:
     from bench.data.datasets import DatasetSpec
@@ -244,9 +244,7 @@ class Suite:
 
         noises = [str(NoiseSpec.of(n)) for n in self.noises]
         out = []
-        # "<task>@shipped" is the plain name; a task that names its expert keeps it
-        tasks = [task_name(*split_task_name(t)) if e == SHIPPED else task_name(base_task(t), e)
-                 for t in self.tasks for e in self.experts]
+        tasks = [cell_task(t, e) for t in self.tasks for e in self.experts]
         for task in tasks:
             for noise in noises:
                 for eps in self.eps:

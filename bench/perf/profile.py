@@ -13,7 +13,8 @@ called them.
 Each phase is either *per env step* (rollouts, updates, the learned reward, interleaved BC,
 discriminator steps: their time grows with the budget) or *fixed* (fits before the
 interaction: DRIL's ensemble and warm start, T-REX's reward nets, 2IWIL's classifier), and the
-report extrapolates the per-step phases to the profile's own budget, so the last line
+report extrapolates the per-step phases to the profile's own budget (samples in no phase,
+mostly setup, are kept as measured), so the last line
 (``fit at budget: X s``, which ``bench.perf.ab`` compares) reads as the cell's full fit.  A
 ``--set`` that shrinks a fixed phase (``dril.ensemble_epochs=10``) is not scaled back: the
 fixed phases are reported as measured.  Learning-curve evaluations are not part of the fit
@@ -82,8 +83,8 @@ class StackSampler:
         self._index = {(p.func, p.file): p for p in phases}
         self._funcs = {p.func for p in phases}
         self.counts: Counter[str] = Counter()
-        #: for the samples in no phase: the outermost frame below the sampler's entry
-        #: point that is not a phase, i.e. which call of the fit they were in
+        #: for the samples in no phase: up to three calls below the outermost ``fit`` on
+        #: their stack (else their innermost call), i.e. which part of the fit they were in
         self.other: Counter[str] = Counter()
         self.samples = 0
         self._stop = threading.Event()
@@ -106,8 +107,8 @@ class StackSampler:
         # is that fit's cost; elsewhere the deepest phase names the work
         if fixed is not None or deepest is not None:
             return (fixed or deepest).label
-        # the innermost frames say little (a tensor op); the ones two to four levels below
-        # the fit say which part of it ran
+        # the innermost frames say little (a tensor op); the first ones below the fit say
+        # which part of it ran
         names = ["/".join(c.co_filename.replace("\\", "/").split("/")[-2:]) + ":" + c.co_name
                  for c in reversed(stack)]
         fit = next((i for i, n in enumerate(names) if n.endswith(":fit")), None)
@@ -157,14 +158,12 @@ def profile_cell(suite: str, label: str, task: str = "Hopper-v4", env_steps: int
         raise InputError(f"suite {suite} has no single row {label!r} on {task}, seed {seed} "
                          f"(its rows on {task}: {rows}); pick one with --label")
     cell = cells[0]
-    method = make_method(cell, paper)
+    if not 0 < env_steps <= paper.env_steps:
+        raise InputError(f"--env-steps must lie in 1..{paper.env_steps:,}, got {env_steps}")
+    method = make_method(cell, dataclasses.replace(paper, env_steps=env_steps))
     if "env" not in method.needs:
         raise InputError(f"{label} does not interact with the environment; `bench perf "
                          "profile` cuts an env-step budget (see `bench perf offline-il`)")
-    if not 0 < env_steps <= paper.env_steps:
-        raise InputError(f"--env-steps must lie in 1..{paper.env_steps:,}, got {env_steps}")
-    short = dataclasses.replace(paper, env_steps=env_steps)
-    method = make_method(cell, short)
     definition = cell_definition(cell, paper)
     ensure_datasets([cell])
     ds = load(definition["dataset_id"])
@@ -183,7 +182,7 @@ def profile_cell(suite: str, label: str, task: str = "Hopper-v4", env_steps: int
     rows = []
     for name, n in sampler.counts.most_common():
         seconds = wall * n / total
-        grows = name in per_step or name == OTHER
+        grows = name in per_step  # "other" is mostly setup: kept as measured
         rows.append({"phase": name, "seconds": seconds, "share": n / total,
                      "per_step": grows, "at_budget_s": seconds * (scale if grows else 1.0)})
     return {"cell": cell.cell_id, "label": label, "task": task, "env_steps": int(fit.env_steps),
