@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from typing import Any, ClassVar
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from bcnd import BCND, BCNDConfig
 from bcnd.networks import train_flops_per_sample
 from bench.harness import curves
+from bench.harness.cost_rates import current_rate_source
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 from bench.harness.suites import Cell, Profile
 
@@ -26,6 +28,57 @@ from bench.harness.suites import Cell, Profile
 #: Walker2d 40-58.  Counting FLOPs rather than samples carries
 #: the rate across observation and action widths (Ant's first layer is 2.5x Hopper's).
 TRAIN_FLOPS_PER_S = 58e9
+#: whole fits' FLOP/s over :func:`probe_train_flops`'s, on one machine: the 27 fig2-paper
+#: records of Hopper eps 0.3-0.5 (2-core AMD EPYC, torch AVX2, the other core busy) ran a
+#: median 20.4 GFLOP/s where the probe, the other core busy as well, measured 28.1-28.8 in
+#: three runs (what the probe leaves out: a fit's data set-up, its iterations' reweighting,
+#: the batching of 4 fits).  One machine's factor: elsewhere the dry run's figure is a guide
+FIT_OVER_PROBE = 0.72
+#: the probe's problem: Hopper's widths, the paper configuration's networks and K
+PROBE_PAIRS, PROBE_EPOCHS, PROBE_IO = 20_000, 5, (11, 3)
+
+
+@functools.cache
+def probe_train_flops() -> float:
+    """Matrix-product FLOP/s of the ``bcnd`` trainer on this machine now: the best of 3
+    one-iteration fits (K = 5, :data:`PROBE_EPOCHS` epochs of :data:`PROBE_PAIRS` synthetic
+    Hopper-shaped pairs; about 1 s in all) after a warm-up fit, set-up included, on the
+    torch threads of this process."""
+    import time
+
+    from gymnasium import spaces
+
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((PROBE_PAIRS, PROBE_IO[0])).astype(np.float32)
+    acts = rng.uniform(-1.0, 1.0, (PROBE_PAIRS, PROBE_IO[1])).astype(np.float32)
+    space = spaces.Box(-1.0, 1.0, (PROBE_IO[1],), dtype=np.float32)
+    cfg = dataclasses.replace(BCNDConfig(), n_iterations=1, epochs=PROBE_EPOCHS, device="cpu")
+    BCND(dataclasses.replace(cfg, epochs=1), space).fit(obs, acts)  # warm-up: compile, caches
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        BCND(cfg, space).fit(obs, acts)
+        best = min(best, time.perf_counter() - start)
+    flops = member_samples(cfg, PROBE_PAIRS) * train_flops_per_sample(
+        (PROBE_IO[0], *cfg.hidden_sizes, PROBE_IO[1]))
+    return flops / best
+
+
+def train_flops_per_s() -> tuple[float, str]:
+    """The FLOP/s BC-family estimates divide by, and where it comes from, under the current
+    :func:`~bench.harness.cost_rates.rate_source`."""
+    if current_rate_source() == "machine":
+        probe = probe_train_flops()
+        load, cores = os.getloadavg()[0], os.cpu_count() or 1
+        busy = (f"; the machine was busy (load {load:.1f} on {cores} cores), so this reads "
+                "low if the run will have a core to itself" if load > cores - 0.5 else "")
+        return probe * FIT_OVER_PROBE, (
+            f"{probe * FIT_OVER_PROBE / 1e9:.0f} GFLOP/s of matrix products, this machine now "
+            f"(a 1 s probe of the trainer, {probe / 1e9:.0f} GFLOP/s, x {FIT_OVER_PROBE}, the "
+            f"ratio of published fits to the probe; the development machine's fits ran "
+            f"{TRAIN_FLOPS_PER_S / 1e9:.0f}{busy})")
+    return TRAIN_FLOPS_PER_S, (f"{TRAIN_FLOPS_PER_S / 1e9:.0f} GFLOP/s of matrix products "
+                               "(the development machine's published table2 fit walls)")
 
 
 def _layer_sizes(cfg: BCNDConfig, task: str) -> tuple[int, ...]:
@@ -84,11 +137,11 @@ class BCFamily(Method):
 
     @classmethod
     def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
-        """Member-samples x FLOPs per sample at :data:`TRAIN_FLOPS_PER_S`."""
+        """Member-samples x FLOPs per sample at :func:`train_flops_per_s`."""
         cfg = cls.configure(profile, dict(cell.overrides))
         flops = member_samples(cfg, cls.estimated_pairs(cell)) * train_flops_per_sample(
             _layer_sizes(cfg, cell.task))
-        return flops / TRAIN_FLOPS_PER_S
+        return flops / train_flops_per_s()[0]
 
     @classmethod
     def curve_points(cls, profile: Profile, cell: Cell) -> int:
@@ -98,8 +151,7 @@ class BCFamily(Method):
 
     @classmethod
     def estimate_basis(cls) -> str:
-        return (f"{TRAIN_FLOPS_PER_S / 1e9:.0f} GFLOP/s of matrix products (published table2 "
-                "fit walls)")
+        return train_flops_per_s()[1]
 
     @classmethod
     def estimated_pairs(cls, cell: Cell) -> float:

@@ -218,7 +218,8 @@ def _cmd_run(args: argparse.Namespace) -> None:
     options = runner.RunOptions(
         suite=args.suite, profile=args.profile, sets=tuple(args.set), filter=args.filter,
         executor=args.executor, jobs=args.jobs, ray_address=args.ray_address,
-        results=args.results, dry_run=args.dry_run, rerun_stale=args.rerun_stale)
+        results=args.results, dry_run=args.dry_run, rerun_stale=args.rerun_stale,
+        rates=args.rates)
     plan = runner.main(options)
     if options.dry_run:
         for line in dry_run_lines(plan):
@@ -486,6 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="keep cells matching, e.g. 'method=bcnd,eps=0.3' or 'task~Hop'")
     run.add_argument("--results", default=None, help="results folder (default results/SUITE)")
     run.add_argument("--dry-run", action="store_true", help="print the cells and a cost estimate")
+    run.add_argument("--rates", default="machine", choices=["machine", "development"],
+                     help="the dry run's rates: 'machine' times the BC family's trainer here "
+                          "for about a second (machines differ up to 3x), 'development' takes "
+                          "the development machine's published rates, the same everywhere "
+                          "(default: machine)")
     run.add_argument("--rerun-stale", action="store_true",
                      help="recompute cells whose records were made under another definition "
                           "(config, budget, dataset, evaluation protocol) and replace them")

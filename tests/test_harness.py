@@ -14,6 +14,7 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
+from bench.core.errors import InputError
 from bench.core.registry import DuplicateNameError, Registry, UnknownNameError
 from bench.harness import runner
 from bench.harness.access import confidence_labels, episode_ranking, method_input
@@ -317,6 +318,34 @@ def test_dry_run_lists_cells_and_estimate():
     assert out.returncode == 0, out.stderr
     assert "suite fig2, profile paper: 1080 cells" in out.stdout
     assert "estimate:" in out.stdout
+
+
+def test_dry_run_rates_come_from_the_named_source(monkeypatch):
+    """'machine' divides the BC family's FLOPs by this machine's probe (x the fit/probe
+    factor), 'development' by the development machine's constant; the note says which."""
+    import baselines.bc as bc
+    from bench.harness.cost_rates import RATE_SOURCES
+
+    monkeypatch.setattr(bc, "probe_train_flops", lambda: 29e9)
+    opts = dict(suite="fig2", profile="paper", dry_run=True,
+                filter="task=Hopper-v4,eps=0.3,seed=0,noise=uniform")
+    dev = runner.main(_args(rates="development", **opts))
+    here = runner.main(_args(rates="machine", **opts))
+    assert here.estimate.train_hours / dev.estimate.train_hours == pytest.approx(
+        bc.TRAIN_FLOPS_PER_S / (29e9 * bc.FIT_OVER_PROBE))
+    assert "this machine now" in here.rates and "development machine's" in dev.rates
+    assert "this machine now" not in dev.rates
+    assert RATE_SOURCES == ("machine", "development")  # the CLI's --rates choices
+    with pytest.raises(InputError, match="unknown rate source 'fast'"):
+        _args(rates="fast")
+
+
+def test_the_trainer_probe_measures_a_rate():
+    import baselines.bc as bc
+
+    bc.probe_train_flops.cache_clear()
+    rate = bc.probe_train_flops()
+    assert 1e8 < rate < 1e13  # FLOP/s of one core, not seconds or samples
 
 
 @pytest.mark.parametrize("args, needle", [

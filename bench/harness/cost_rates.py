@@ -2,11 +2,18 @@
 
 Every figure is from one core of the development machine (2 cores; the other one busy with
 another long job, as suites run there), with its source beside it.  Methods keep their own
-training rates (``estimate_seconds`` / ``estimate_basis`` of each method class).
+training rates (``estimate_seconds`` / ``estimate_basis`` of each method class); the
+:func:`rate_source` a dry run is made under says whether a method that can measure its rate
+on the machine at hand (the BC family) does so.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+
+from bench.core.errors import InputError
 from bench.core.task_names import base_task
 
 #: evaluation env steps/s per task (16 envs, one batched policy call per step, both acting
@@ -43,3 +50,27 @@ def env_step_extra_seconds(task: str) -> float:
     the evaluation rates (an env step plus a small policy call)."""
     rate = EVAL_STEPS_PER_S.get(base_task(task), EVAL_STEPS_PER_S_OTHER)
     return 1.0 / rate - 1.0 / EVAL_STEPS_PER_S[REFERENCE_TASK]
+
+
+#: where the dry run's matrix-product rate of the BC family comes from: ``"machine"``, a
+#: short probe of the trainer on the machine the dry run runs on, or ``"development"``, the
+#: development machine's published fits (a constant, the same on every machine)
+RATE_SOURCES = ("machine", "development")
+_RATE_SOURCE: ContextVar[str] = ContextVar("rate_source", default="development")
+
+
+@contextmanager
+def rate_source(name: str) -> Iterator[None]:
+    """Estimate with the rates of ``name`` (one of :data:`RATE_SOURCES`) inside the block."""
+    if name not in RATE_SOURCES:
+        raise InputError(f"unknown rate source {name!r}; use one of {', '.join(RATE_SOURCES)}")
+    token = _RATE_SOURCE.set(name)
+    try:
+        yield
+    finally:
+        _RATE_SOURCE.reset(token)
+
+
+def current_rate_source() -> str:
+    """The rate source estimates are made with now (:func:`rate_source`)."""
+    return _RATE_SOURCE.get()

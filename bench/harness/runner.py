@@ -30,6 +30,9 @@ from bench.harness.cost_rates import (
     EVAL_STEPS_PER_EPISODE,
     EVAL_STEPS_PER_S,
     EVAL_STEPS_PER_S_OTHER,
+    RATE_SOURCES,
+    current_rate_source,
+    rate_source,
 )
 from bench.harness.definition import cell_definition, stale_reason
 from bench.harness.jobs import Job, ensure_datasets
@@ -58,6 +61,9 @@ class RunOptions:
         results: the results folder; None for ``results/<suite>``.
         dry_run: only plan: list the cells and estimate their cost, touching no files.
         rerun_stale: recompute and replace cells whose records are stale instead of refusing.
+        rates: the dry run's rate source (:data:`~bench.harness.cost_rates.RATE_SOURCES`):
+            ``"machine"`` probes this machine where a method can, ``"development"`` takes
+            the development machine's published rates.
     """
 
     suite: str
@@ -70,6 +76,7 @@ class RunOptions:
     results: Path | None = None
     dry_run: bool = False
     rerun_stale: bool = False
+    rates: str = "machine"
 
     def __post_init__(self) -> None:
         if isinstance(self.sets, str) or not all(isinstance(s, str) for s in self.sets):
@@ -82,6 +89,9 @@ class RunOptions:
                              f"{', '.join(EXECUTORS)}")
         if self.jobs < 1:
             raise InputError(f"--jobs must be at least 1, got {self.jobs}")
+        if self.rates not in RATE_SOURCES:
+            raise InputError(f"unknown rate source {self.rates!r}; use one of "
+                             f"{', '.join(RATE_SOURCES)}")
 
 
 @dataclass(frozen=True)
@@ -295,7 +305,10 @@ def rates_note(cells: list[Cell]) -> str:
     parts.append(f"dataset builds {BUILD_PAIRS_PER_S:,} pairs/s (bench perf data)")
     parts.append(f"BC-family fits batched up to {MAX_BATCH} at a time, each at the cost of a "
                  "separate fit (bench perf batching)")
-    return "rates of one core of the development machine: " + "; ".join(parts)
+    where = ("rates of one core of the development machine" if current_rate_source() ==
+             "development" else "rates of one core (of this machine where they say so, else "
+             "of the development machine)")
+    return where + ": " + "; ".join(parts)
 
 
 def _check_results_dir(path: Path) -> Path:
@@ -345,9 +358,11 @@ def plan(options: RunOptions) -> RunPlan:
     """The cells of a run and the estimate of their cost; touches no files (``--dry-run``)."""
     profile, cells = resolve(options.suite, options.profile, options.filter, list(options.sets))
     methods = load_methods()
+    with rate_source(options.rates):
+        cost, rates = estimate(profile, cells), rates_note(cells)
     return RunPlan(profile, tuple(cells), _results_folder(options, cells),
                    unregistered=frozenset(c.method for c in cells if c.method not in methods),
-                   estimate=estimate(profile, cells), rates=rates_note(cells))
+                   estimate=cost, rates=rates)
 
 
 def run(options: RunOptions) -> RunPlan:
