@@ -12,6 +12,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from typing import Any
 
 import numpy as np
 
@@ -30,9 +31,9 @@ from bench.harness.cells import (
 )
 from bench.harness.curves import CurveRecorder, recording
 from bench.harness.definition import cell_definition, definition_sha
-from bench.harness.methods import Info, Method, get_method, import_plugins
+from bench.harness.methods import Info, Method, MethodInput, get_method, import_plugins
 from bench.harness.records import ResultRecord
-from bench.harness.suites import PROFILES, SUITES, Cell, eps_text
+from bench.harness.suites import PROFILES, SUITES, Cell, Profile, eps_text
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,22 @@ def _normalized(task, returns) -> list[float]:
     return [float(x) for x in np.atleast_1d(task.normalize(np.array(returns)))]
 
 
+def cell_input(cell: Cell, profile: Profile, method: Method, definition: dict[str, Any],
+               datasets: dict[str, NoisyDataset] | None = None
+               ) -> tuple[NoisyDataset, NoisyDataset | None, MethodInput]:
+    """The dataset and clean set (None without one) that ``definition`` names, loaded (or
+    taken from ``datasets``), and what ``method`` is given of them for ``cell`` under
+    ``profile``: the one path from stored data to a fit's input."""
+    ds_id = definition["dataset_id"]
+    ds = (datasets or {}).get(ds_id) or load(ds_id)
+    clean_id = definition["given"].get("clean_dataset_id")
+    clean = ((datasets or {}).get(clean_id) or load(clean_id)) if clean_id else None
+    given = method_input(ds, method.needs, seed=cell.seed,
+                         labelled_fraction=labelled_fraction(method),
+                         env_step_budget=profile.env_steps, clean=clean)
+    return ds, clean, given
+
+
 def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             torch_threads: int = 1) -> list[ResultRecord]:
     """Fit and evaluate every cell of ``job``; never raises for a cell's own failure."""
@@ -137,15 +154,10 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             # the definition is taken before any data is read, so a record always names
             # the dataset and references it was really trained and scored with
             definition = cell_definition(cell, profile, method)
-            ds_id = definition["dataset_id"]
-            ds = (datasets or {}).get(ds_id) or load(ds_id)
-            clean_id = definition["given"].get("clean_dataset_id")
-            clean = ((datasets or {}).get(clean_id) or load(clean_id)) if clean_id else None
+            ds, clean, given = cell_input(cell, profile, method, definition, datasets)
             definitions.append(definition)
             loaded.append((ds, clean))
-            inputs.append(method_input(ds, method.needs, seed=cell.seed,
-                                       labelled_fraction=labelled_fraction(method),
-                                       env_step_budget=profile.env_steps, clean=clean))
+            inputs.append(given)
     except Exception as exc:  # noqa: BLE001
         return [_failed(c, job, m, exc) for c, m in zip(cells, methods)]
     start = time.perf_counter()

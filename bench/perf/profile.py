@@ -139,11 +139,9 @@ def profile_cell(suite: str, label: str, task: str = "Hopper-v4", env_steps: int
     """Fit suite ``suite``'s row ``label`` on ``task`` (paper profile, seed ``seed``) for
     ``env_steps`` env steps under the sampler; returns seconds per phase and the
     extrapolation to the paper budget."""
-    from bench.data.datasets import load
-    from bench.harness.access import labelled_fraction, method_input
     from bench.harness.cells import make_method
     from bench.harness.definition import cell_definition
-    from bench.harness.jobs import ensure_datasets
+    from bench.harness.jobs import cell_input, ensure_datasets
     from bench.harness.runner import resolve
     from bench.harness.suites import PROFILES
 
@@ -164,13 +162,9 @@ def profile_cell(suite: str, label: str, task: str = "Hopper-v4", env_steps: int
     if "env" not in method.needs:
         raise InputError(f"{label} does not interact with the environment; `bench perf "
                          "profile` cuts an env-step budget (see `bench perf offline-il`)")
-    definition = cell_definition(cell, paper)
     ensure_datasets([cell])
-    ds = load(definition["dataset_id"])
-    clean_id = definition["given"].get("clean_dataset_id")
-    data = method_input(ds, method.needs, seed=cell.seed,
-                        labelled_fraction=labelled_fraction(method),
-                        env_step_budget=env_steps, clean=load(clean_id) if clean_id else None)
+    _, _, data = cell_input(cell, dataclasses.replace(paper, env_steps=env_steps), method,
+                            cell_definition(cell, paper))
     torch.set_num_threads(1)
     start = time.perf_counter()
     with StackSampler(interval=interval) as sampler:
