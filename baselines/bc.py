@@ -42,8 +42,19 @@ PROBE_PAIRS, PROBE_EPOCHS, PROBE_IO = 20_000, 5, (11, 3)
 def probe_train_flops() -> float:
     """Matrix-product FLOP/s of the ``bcnd`` trainer on this machine now: the best of 3
     one-iteration fits (K = 5, :data:`PROBE_EPOCHS` epochs of :data:`PROBE_PAIRS` synthetic
-    Hopper-shaped pairs; about 1 s in all) after a warm-up fit, set-up included, on the
-    torch threads of this process."""
+    Hopper-shaped pairs; about 1 s in all) after a warm-up fit, set-up included, on one
+    torch thread, as suites' jobs run."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _time_probe_fits()
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _time_probe_fits() -> float:
     import time
 
     from gymnasium import spaces
