@@ -3,22 +3,27 @@
 With a clean set D_e and the union D_u = D_e u D_o, DemoDICE solves a KL-regularised
 stationary-distribution matching problem in its dual:
 
-* a discriminator D(s, a) (D_e label 1, union label 0, gradient penalty 0.1) gives the
-  reward r(s, a) = -log(1 / D - 1), the logit of D;
+* a discriminator D(s, a) (D_e label 1, union label 0, gradient penalty 0.1 on the
+  gradient of its cost) gives the reward r(s, a) = -log(1 / (D + 1e-3) - 1 + 1e-3), the
+  logit of D bounded to about [-6.9, 13.8] (``reward_form="reference"``; ``"logit"`` takes
+  the logit itself, and ``penalty_on="logit"`` penalises its gradient instead);
 * a value network nu(s) minimises (1 + alpha) logsumexp_batch(A / (1 + alpha)) + (1 - gamma)
   E_0[nu(s_0)] with A = r + gamma nu(s') - nu(s), plus 1e-4 times the squared norm of
   grad_s nu at the union's states and at expert-union interpolates of s and of s';
 * the policy maximises E_u[w log pi(a|s)] with w = exp((A - max A) / (1 + alpha)) (A
   detached), normalised to mean 1 within each batch.
 
-Defaults are the reference's (KAIST-AILab/imitation-dice, ``demodice.py`` and
-``config/lfd_default_config.py``): 2 x 256 networks, Adam 3e-4, batch 512, gamma 0.99, alpha 0.
-Initial states are the first states of the union's episodes. The reference's default
-(absorbing states off) bootstraps through terminal steps as through any other, and so does
-the default here (``absorbing="none"``); ``"mask"`` counts nu(s') as 0 after a termination
-instead. The reference also drops each episode's last (time-limit) step; here every pair is
-kept (a deviation of one pair per 1,000). The policy is the BC family's
-(``baselines.offline_il``), not the reference's tanh-Gaussian.
+Defaults are the reference's (KAIST-AILab/imitation-dice, ``demodice.py``, ``utils.py`` and
+``config/lfd_default_config.py``): 2 x 256 ReLU networks started as Keras' he_normal, with no
+bias on the last layer of the discriminator and of nu (``net_init="keras"``,
+``last_layer_bias=False``), Adam 3e-4, batch 512, gamma 0.99, alpha 0; observations
+standardised with D_o's statistics, std + 1e-3 (``lfd_mujoco.py``). Initial states are the
+first states of the union's episodes. The reference's default (absorbing states off) bootstraps
+through terminal steps as through any other, and so does the default here
+(``absorbing="none"``); ``"mask"`` counts nu(s') as 0 after a termination instead. The
+reference also drops each episode's last (time-limit) step; here every pair is kept (a
+deviation of one pair per 1,000). The policy is the BC family's (``baselines.offline_il``), not
+the reference's tanh-Gaussian.
 """
 
 from __future__ import annotations
@@ -29,8 +34,9 @@ from typing import Any, ClassVar
 import torch
 
 from baselines.dwbc import CLEAN_PAIRS
-from baselines.iswbc import disc_step, discriminator
+from baselines.iswbc import PENALTY_ON, disc_step, discriminator, one_of
 from baselines.offline_il import (
+    INITS,
     FitData,
     Learner,
     OfflineILConfig,
@@ -39,6 +45,7 @@ from baselines.offline_il import (
     adam,
     in_unit_interval,
     positive,
+    reference_cost,
 )
 from bench.core.errors import InputError
 from bench.harness.methods import Info, register_method
@@ -58,6 +65,13 @@ class DemoDICEConfig(OfflineILConfig):
         disc_grad_penalty, nu_grad_penalty: gradient-penalty weights.
         absorbing: how terminal steps are handled: ``"none"`` (as any other step, the
             reference's default) or ``"mask"`` (nu(s') counts 0 after a termination).
+        reward_form: ``"reference"`` (-c, c = log(1 / (D + 1e-3) - 1 + 1e-3)) or
+            ``"logit"`` (logit D, unbounded).
+        penalty_on: what the discriminator's gradient penalty differentiates: ``"cost"``
+            (c, the reference) or ``"logit"``.
+        net_init: initial weights of the discriminator and nu: ``"keras"`` (the
+            reference's) or ``"torch"``.
+        last_layer_bias: whether their last layers have a (trained) bias (reference: no).
     """
 
     learning_rate: float = 3e-4
@@ -71,6 +85,12 @@ class DemoDICEConfig(OfflineILConfig):
     disc_grad_penalty: float = 0.1
     nu_grad_penalty: float = 1e-4
     absorbing: str = "none"
+    reward_form: str = "reference"
+    penalty_on: str = "cost"
+    net_init: str = "keras"
+    last_layer_bias: bool = False
+    standardize_over: str = "noisy"
+    std_epsilon: float = 1e-3
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -81,14 +101,19 @@ class DemoDICEConfig(OfflineILConfig):
             raise InputError("alpha and the gradient-penalty weights must be >= 0")
         if self.absorbing not in ("none", "mask"):
             raise InputError(f"absorbing must be 'none' or 'mask', got {self.absorbing!r}")
+        one_of(self, "reward_form", ("reference", "logit"))
+        one_of(self, "penalty_on", PENALTY_ON)
+        one_of(self, "net_init", INITS)
 
 
 class DemoDICELearner(Learner):
     def __init__(self, method, data: FitData) -> None:
         super().__init__(method, data)
         cfg = self.cfg
-        self.disc = discriminator(data, cfg.hidden)
-        self.nu = StackedMLP(data.generators, (data.obs.shape[-1], *cfg.hidden, 1), "relu")
+        self.disc = discriminator(data, cfg.hidden, init=cfg.net_init,
+                                  last_bias=cfg.last_layer_bias)
+        self.nu = StackedMLP(data.generators, (data.obs.shape[-1], *cfg.hidden, 1), "relu",
+                             init=cfg.net_init, last_bias=cfg.last_layer_bias)
         self.pi_opt = adam(self.policy.parameters(), cfg.learning_rate)
         self.d_opt = adam(self.disc.parameters(), cfg.disc_lr)
         self.nu_opt = adam(self.nu.parameters(), cfg.critic_lr)
@@ -110,9 +135,11 @@ class DemoDICELearner(Learner):
         o0 = data.take(union.obs, i0)
         x_e = torch.cat([oe, data.one_hot(ae)], -1)
         x_u = torch.cat([ou, data.one_hot(au)], -1)
-        reward = disc_step(self.disc, self.d_opt, x_e, x_u, cfg.disc_grad_penalty, data)
-        # reward = logit D = -log(1/D - 1), of the discriminator before its step (one pass in
-        # the reference); nu of s, s' and s0 in one batched pass
+        logit = disc_step(self.disc, self.d_opt, x_e, x_u, cfg.disc_grad_penalty, data,
+                          cfg.penalty_on)
+        # the discriminator's reward before its step (one pass in the reference); nu of s,
+        # s' and s0 in one batched pass
+        reward = -reference_cost(logit) if cfg.reward_form == "reference" else logit
         scale = 1.0 + cfg.alpha
         keep = (1 - term) if cfg.absorbing == "mask" else 1.0
         b = ou.shape[1]
@@ -162,6 +189,9 @@ class DemoDICE(OfflineILMethod):
                    "distribution-matching critic, given a clean set D_e")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.CLEAN_PAIRS})
     Config: ClassVar[type] = DemoDICEConfig
+    added_config_fields: ClassVar[dict[str, Any]] = {
+        **OfflineILMethod.added_config_fields, "reward_form": "logit", "penalty_on": "logit",
+        "net_init": "torch", "last_layer_bias": True}
     stream_tag = 103
     #: one fit on one core, default settings (53 ms per update; `bench perf offline-il` on a free
     #: core of the 2-core AMD EPYC development machine, BC-Single's step 0.36 ms there)

@@ -1,4 +1,4 @@
-"""DWBC: Discriminator-Weighted Behavioral Cloning (Xu, Zhan, Yin & Zhang, ICML 2022).
+"""DWBC: Discriminator-Weighted Behavioral Cloning (Xu, Zhan, Yin & Qin, ICML 2022).
 
 Given a small clean set D_e next to the noisy demonstrations D_o, a discriminator d(s, a,
 log pi(a|s)) is trained as a positive-unlabelled classifier (D_e positive, D_o unlabelled
@@ -14,9 +14,9 @@ to [-20, 10], rescaled to [0, 1]) beside (s, a): (s, a) -> 128 and log pi -> 128
 concatenated -> 256 -> 1, ReLU layers, sigmoid output clipped to [0.1, 0.9]; it steps once
 every ``disc_every`` policy steps, and the policy's weights of a step come from the
 discriminator before that step's update, as in the reference. Adam 1e-4 for both, policy
-weight decay 0.005, alpha 7.5, eta 0.5, 256 pairs from each set per step (the reference's
-values). The policy is the BC
-family's (``baselines.offline_il``), not the reference's tanh-Gaussian.
+weight decay 0.005, alpha 7.5, eta 0.5, 256 pairs from each set per step, observations
+standardised with the statistics of D_e u D_o, std + 1e-3 (the reference's values). The
+policy is the BC family's (``baselines.offline_il``), not the reference's tanh-Gaussian.
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ class DWBCConfig(OfflineILConfig):
     """
 
     learning_rate: float = 1e-4
+    std_epsilon: float = 1e-3
     clean_pairs: int = CLEAN_PAIRS
     alpha: float = 7.5
     eta: float = 0.5

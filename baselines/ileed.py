@@ -9,9 +9,14 @@ pi and the expertise by maximum likelihood of
 full batch, keeping the best of several random restarts. The reference code
 (Stanford-ILIAD/ILEED, ``ileed/functions/loss.py``; MIT) is discrete-only:
 sigma_i(s) = sigmoid(<f(s), omega_i>) with a state embedding f (2 units there) and a
-per-demonstrator vector omega_i, and q(a|s) = (1 - pi(a|s)) / (|A| - 1); Adam 1e-3 for f and
-pi, 1e-2 for omega, 2,000 iterations, 20 restarts, lowest loss kept. Those are the defaults
-for Discrete actions here.
+per-demonstrator vector omega_i, and q(a|s) = (1 - pi(a|s)) / (|A| - 1); f two ReLU layers of
+4 units (``ileed/utils/models.py``); the negative log-likelihood summed over pairs; Adam 1e-3
+for f and pi, 1e-2 for omega, 2,000 iterations, 20 restarts, the restart of lowest loss kept
+(the loss recomputed after its last step). Those are the defaults for Discrete actions here.
+Not reproduced: the reference's policy is the same 2 x 4 ReLU network as f (here the BC
+family's, ``baselines.offline_il``), its observations are not standardised (here they are,
+as for every method of the family), and its variant with an auxiliary latent-transition loss
+on f (``run_mle_state``) is not implemented.
 
 **Continuous actions are an interpretation** (``expertise="constant"``, the Box default): the
 paper gives no continuous form; the authors' reply to a question on it (issue #2 of the
@@ -19,7 +24,6 @@ repository, as summarised in the project notes) used a learnable constant per de
 top of BC. We read that as sigma_i = sigmoid(omega_i), a scalar per demonstrator, and take
 q(a) to be the uniform density over the action box: the noise of this benchmark's
 demonstrators. ``expertise="state"`` uses the paper's state-dependent sigma for Box actions too.
-The policy is the BC family's (``baselines.offline_il``).
 """
 
 from __future__ import annotations
@@ -52,17 +56,19 @@ EXPERTISE = ("auto", "state", "constant")
 
 @dataclass(frozen=True)
 class ILEEDConfig(OfflineILConfig):
-    """ILEED's settings (defaults: the reference's, for Discrete actions).
+    """ILEED's settings (defaults: the reference's for Discrete actions, but for the policy).
 
     Attributes:
         iterations: full-batch Adam steps per restart.
-        restarts: random restarts; the one with the lowest final loss is kept.
+        restarts: random restarts; the one with the lowest loss after its last step is kept.
         expertise: ``"state"`` (sigma_i(s) = sigmoid(<f(s), omega_i>), the paper),
             ``"constant"`` (sigma_i = sigmoid(omega_i)), or ``"auto"``: state for Discrete
             actions, constant for Box ones.
         embed_dim: width of f(s) and omega_i.
         embed_hidden: hidden layers of f.
         omega_lr: Adam's learning rate of omega.
+        reduction: the loss over pairs, ``"sum"`` (the reference) or ``"mean"`` (the same
+            optimum; Adam's steps differ only through its epsilon).
     """
 
     learning_rate: float = 1e-3
@@ -70,8 +76,9 @@ class ILEEDConfig(OfflineILConfig):
     restarts: int = 20
     expertise: str = "auto"
     embed_dim: int = 2
-    embed_hidden: tuple[int, ...] = (4,)
+    embed_hidden: tuple[int, ...] = (4, 4)
     omega_lr: float = 1e-2
+    reduction: str = "sum"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -80,6 +87,8 @@ class ILEEDConfig(OfflineILConfig):
         if self.expertise not in EXPERTISE:
             raise InputError(f"expertise must be one of {', '.join(EXPERTISE)}, "
                              f"got {self.expertise!r}")
+        if self.reduction not in ("sum", "mean"):
+            raise InputError(f"reduction must be 'sum' or 'mean', got {self.reduction!r}")
 
 
 class _Expertise(torch.nn.Module):
@@ -102,6 +111,21 @@ class _Expertise(torch.nn.Module):
         return logit
 
 
+def _nll(policy: StackedPolicy, expertise: _Expertise, data: FitData, demo: torch.Tensor,
+         log_q: float | None) -> torch.Tensor:
+    """Each fit's negative log-likelihood per pair, (G,); ``log_q`` the log-density of the
+    Box actions' non-optimal part (None for Discrete actions)."""
+    logit = expertise(data.obs, demo)
+    log_s, log_not = F.logsigmoid(logit), F.logsigmoid(-logit)
+    log_pi = policy.log_prob(data.obs, data.acts)
+    if log_q is not None:
+        log_other = torch.full_like(log_pi, log_q)
+    else:  # (1 - pi(a|s)) / (|A| - 1), the reference's non-optimal action
+        log_other = torch.log1p(-torch.exp(log_pi).clamp(max=1 - 1e-6)) - math.log(
+            data.spec.dim - 1)
+    return -torch.logaddexp(log_s + log_pi, log_not + log_other).mean(1)
+
+
 @register_method
 class ILEED(OfflineILMethod):
     name = "ileed"
@@ -109,6 +133,8 @@ class ILEED(OfflineILMethod):
                    "given which demonstrator produced each pair")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.DEMONSTRATOR})
     Config: ClassVar[type] = ILEEDConfig
+    added_config_fields: ClassVar[dict[str, Any]] = {**OfflineILMethod.added_config_fields,
+                                                     "reduction": "mean"}
     stream_tag = 104
     #: full-batch iterations cost N / 256 of these each: 217 ms per iteration on N = 50,000
     #: (`bench perf offline-il`, a free core of the 2-core AMD EPYC development machine)
@@ -141,8 +167,9 @@ class ILEED(OfflineILMethod):
         n_demos = int(demo.max()) + 1
         spec = data.spec
         by_state = cfg.expertise == "state" or (cfg.expertise == "auto" and not spec.is_box)
-        if spec.is_box:
-            log_q = -float(np.sum(np.log(np.asarray(spec.high) - np.asarray(spec.low))))
+        log_q = (-float(np.sum(np.log(np.asarray(spec.high) - np.asarray(spec.low))))
+                 if spec.is_box else None)
+        scale = data.n if cfg.reduction == "sum" else 1  # the sum over pairs as N x the mean
         total, done = self.budget(cfg), 0
         best_loss = [math.inf] * data.n_fits
         best: list[Any] = [None] * data.n_fits
@@ -156,24 +183,16 @@ class ILEED(OfflineILMethod):
                 groups.append({"params": expertise.embed.parameters(), "lr": cfg.learning_rate})
             opt = torch.optim.Adam(groups)
             for _ in range(cfg.iterations):
-                logit = expertise(data.obs, demo)
-                log_s, log_not = F.logsigmoid(logit), F.logsigmoid(-logit)
-                log_pi = policy.log_prob(data.obs, data.acts)
-                if spec.is_box:
-                    log_other = torch.full_like(log_pi, log_q)
-                else:  # (1 - pi(a|s)) / (|A| - 1), the reference's non-optimal action
-                    log_other = torch.log1p(-torch.exp(log_pi).clamp(max=1 - 1e-6)) - math.log(
-                        spec.dim - 1)
-                nll = -torch.logaddexp(log_s + log_pi, log_not + log_other).mean(1)
+                loss = _nll(policy, expertise, data, demo, log_q)
                 opt.zero_grad()
-                nll.sum().backward()
+                (loss.sum() * scale).backward()
                 opt.step()
                 done += 1
                 for g, index in enumerate(indices):
                     curves.checkpoint(lambda g=g, p=policy: p.fitted(g, data.standardizers[g]),
                                       done, total, fit_index=index, unit="iterations")
             with torch.no_grad():
-                final = nll.detach()
+                final = _nll(policy, expertise, data, demo, log_q)  # after the last step
                 sig = torch.sigmoid(expertise(data.obs, demo))
             for g in range(data.n_fits):
                 if float(final[g]) < best_loss[g]:

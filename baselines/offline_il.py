@@ -11,8 +11,9 @@ paper's loss:
   other fits share its batch.
 * :class:`StackedPolicy`: the BC family's policy (a Gaussian with a trainable,
   state-independent log-std for Box actions, a softmax for Discrete ones; 2 x 100 tanh
-  layers; standardised observations), the default of every method here. The papers' own
-  policies (tanh-squashed Gaussians with state-dependent std, 2 x 256 ReLU layers) differ:
+  layers; standardised observations), the default of every method here. The references' own
+  policies (DWBC, ISW-BC, DemoDICE: tanh-squashed Gaussians with state-dependent std, 2 x 256
+  ReLU layers; ILEED: a softmax over 2 x 4 ReLU layers) differ:
   ``hidden_sizes`` and ``activation`` select the layers, the head stays the BC family's
   (a named deviation, so that a score difference to BC-Single is the method's weighting and
   not its network).
@@ -43,6 +44,12 @@ from bench.harness.suites import Cell, Profile
 
 ACTIVATIONS = {"tanh": torch.tanh, "relu": torch.relu}
 LOG_2PI = math.log(2.0 * math.pi)
+STANDARDIZE_OVER = ("union", "noisy")
+INITS = ("torch", "keras")
+#: the 1e-3 of the TensorFlow references' cost log(1 / (D + 1e-3) - 1 + 1e-3)
+COST_EPS = 1e-3
+#: Keras' he_normal draws a normal truncated at 2 std, rescaled to keep the variance 2 / fan_in
+_TRUNC_STD = 0.87962566103423978
 
 
 @dataclass(frozen=True)
@@ -57,7 +64,11 @@ class OfflineILConfig(MethodConfig):
         activation: ``"tanh"`` (BC family) or ``"relu"`` (the papers' networks).
         learning_rate: Adam's learning rate of the policy.
         init_log_std: starting log-std of the Gaussian head (BC family: 0).
-        standardize: standardise observations with the statistics of all the fit's data.
+        standardize: standardise observations (every network's input).
+        standardize_over: whose statistics: ``"union"`` (everything the fit sees, D_e u D_o;
+            DWBC's reference) or ``"noisy"`` (D_o only; ISW-BC's and DemoDICE's references).
+        std_epsilon: added to every feature's std (the three references: 1e-3); 0 keeps the
+            std and sets that of near-constant features to 1 (the BC family's rule).
         seed: added to the cell's seed (the harness passes the run index as the seed).
     """
 
@@ -68,6 +79,8 @@ class OfflineILConfig(MethodConfig):
     learning_rate: float = 1e-4
     init_log_std: float = 0.0
     standardize: bool = True
+    standardize_over: str = "union"
+    std_epsilon: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -83,6 +96,11 @@ class OfflineILConfig(MethodConfig):
                              f"got {self.activation!r}")
         if not self.learning_rate > 0:
             raise InputError(f"learning_rate must be positive, got {self.learning_rate}")
+        if self.standardize_over not in STANDARDIZE_OVER:
+            raise InputError(f"standardize_over must be one of {', '.join(STANDARDIZE_OVER)}, "
+                             f"got {self.standardize_over!r}")
+        if isinstance(self.std_epsilon, bool) or not self.std_epsilon >= 0:
+            raise InputError(f"std_epsilon must be >= 0, got {self.std_epsilon!r}")
         positive(self, ())
 
     def to_dict(self) -> dict[str, Any]:
@@ -112,22 +130,40 @@ def in_unit_interval(cfg: Any, names: Sequence[str], *, closed: bool = False) ->
 class StackedMLP(nn.Module):
     """G independent MLPs of the same shape, one per fit, evaluated as batched matrix products.
 
-    Input (G, B, in) -> output (G, B, out). Weights and biases start as torch's ``nn.Linear``
-    does (uniform in +-1/sqrt(fan_in)), each fit's from its own generator.
+    Input (G, B, in) -> output (G, B, out). Each fit's weights come from its own generator:
+
+    * ``init="torch"``: weights and biases as torch's ``nn.Linear`` starts them (uniform in
+      +-1/sqrt(fan_in));
+    * ``init="keras"``: as the TensorFlow references' networks: hidden weights he_normal
+      (truncated normal, variance 2 / fan_in), zero biases; the last layer glorot-uniform with
+      a zero bias, or he_normal without one (``last_bias=False``).
+
+    ``last_bias=False`` keeps the last layer's bias at zero, untrained.
     """
 
     def __init__(self, generators: Sequence[torch.Generator], sizes: Sequence[int],
-                 activation: str = "tanh") -> None:
+                 activation: str = "tanh", *, init: str = "torch", last_bias: bool = True
+                 ) -> None:
         super().__init__()
+        if init not in INITS:
+            raise InputError(f"init must be one of {', '.join(INITS)}, got {init!r}")
         self.activation = ACTIVATIONS[activation]
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
-        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
-            bound = 1.0 / math.sqrt(fan_in)
-            w = [(torch.rand(fan_in, fan_out, generator=g) * 2 - 1) * bound for g in generators]
-            b = [(torch.rand(1, fan_out, generator=g) * 2 - 1) * bound for g in generators]
+        n_layers = len(sizes) - 1
+        for i, (fan_in, fan_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+            last = i == n_layers - 1
+            w = [_initial_weight(fan_in, fan_out, g, init, last and last_bias)
+                 for g in generators]
+            if init == "torch":
+                bound = 1.0 / math.sqrt(fan_in)
+                b = [(torch.rand(1, fan_out, generator=g) * 2 - 1) * bound for g in generators]
+            else:
+                b = [torch.zeros(1, fan_out) for _ in generators]
             self.weights.append(nn.Parameter(torch.stack(w)))
-            self.biases.append(nn.Parameter(torch.stack(b)))
+            trained = not (last and not last_bias)
+            bias = torch.stack(b) if trained else torch.zeros(len(generators), 1, fan_out)
+            self.biases.append(nn.Parameter(bias, requires_grad=trained))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         last = len(self.weights) - 1
@@ -141,6 +177,27 @@ class StackedMLP(nn.Module):
         """Fit ``g``'s (weight, bias) pairs as float64 arrays."""
         return [(w[g].detach().cpu().double().numpy(), b[g, 0].detach().cpu().double().numpy())
                 for w, b in zip(self.weights, self.biases)]
+
+
+def _initial_weight(fan_in: int, fan_out: int, g: torch.Generator, init: str,
+                    glorot: bool) -> torch.Tensor:
+    """One (fan_in, fan_out) weight matrix as :class:`StackedMLP`'s ``init`` starts it."""
+    if init == "torch":
+        bound = 1.0 / math.sqrt(fan_in)
+        return (torch.rand(fan_in, fan_out, generator=g) * 2 - 1) * bound
+    if glorot:
+        limit = math.sqrt(6.0 / (fan_in + fan_out))
+        return (torch.rand(fan_in, fan_out, generator=g) * 2 - 1) * limit
+    std = math.sqrt(2.0 / fan_in) / _TRUNC_STD
+    return nn.init.trunc_normal_(torch.empty(fan_in, fan_out), 0.0, std, -2 * std, 2 * std,
+                                 generator=g)
+
+
+def reference_cost(logit: torch.Tensor) -> torch.Tensor:
+    """The TensorFlow references' cost log(1 / (D + 1e-3) - 1 + 1e-3) of D = sigmoid(logit):
+    about -logit where D is not saturated, bounded to about [-13.8, 6.9] where it is (ISW-BC's
+    weight is exp(-cost), DemoDICE's reward -cost)."""
+    return torch.log(1.0 / (torch.sigmoid(logit) + COST_EPS) - 1.0 + COST_EPS)
 
 
 class StackedPolicy(nn.Module):
@@ -303,6 +360,14 @@ def _arrays(p: Pairs, spec: ActionSpec) -> tuple[np.ndarray, ...]:
             np.asarray(p.terminations, np.float32).reshape(-1))
 
 
+def standardizer(obs: np.ndarray, cfg: OfflineILConfig) -> ObsStandardizer:
+    """The observation standardiser of ``cfg`` from ``obs`` (see ``std_epsilon``)."""
+    if not cfg.standardize or cfg.std_epsilon == 0:
+        return ObsStandardizer.fit(obs, enabled=cfg.standardize)
+    return ObsStandardizer(mean=obs.mean(axis=0).astype(np.float64),
+                           std=(obs.std(axis=0) + cfg.std_epsilon).astype(np.float64))
+
+
 def build_fit_data(datas: Sequence[MethodInput], cfg: OfflineILConfig, *, clean: bool,
                    tag: int) -> FitData:
     """Stack the fits' data (equal sizes: :meth:`OfflineILMethod.fit_many` groups them);
@@ -318,8 +383,9 @@ def build_fit_data(datas: Sequence[MethodInput], cfg: OfflineILConfig, *, clean:
         if clean:
             c = _arrays(d.clean, spec)
             per_clean.append(c)
-            seen.append(c[0])
-        stds.append(ObsStandardizer.fit(np.concatenate(seen), enabled=cfg.standardize))
+            if cfg.standardize_over == "union":
+                seen.append(c[0])
+        stds.append(standardizer(np.concatenate(seen), cfg))
 
     def stack(rows: list[tuple[np.ndarray, ...]], i: int, std: bool = False) -> torch.Tensor:
         xs = [s.apply(r[i]) if std else r[i] for r, s in zip(rows, stds)]
@@ -368,6 +434,9 @@ class OfflineILMethod(Method):
     """Base class: the profile's gradient-step budget, batched fits, curves every tenth."""
 
     Config: ClassVar[type] = OfflineILConfig
+    #: the standardisation the family had before these fields (see Method.added_config_fields)
+    added_config_fields: ClassVar[dict[str, Any]] = {"standardize_over": "union",
+                                                     "std_epsilon": 0.0}
     supports_batched_fits: ClassVar[bool] = True
     #: separates the random streams of methods trained on the same cell
     stream_tag: ClassVar[int] = 0
@@ -446,7 +515,9 @@ def gradient_penalty(logit_fn, x_a: torch.Tensor, x_b: torch.Tensor,
     (both (G, B, d)), per fit summed over fits (so each fit's gradient is its own); each
     fit's mixing weights come from its own generator. With ``rngs`` (one per fit), the
     interpolates of ``x_b`` with a shuffled copy of itself are added, as ISW-BC's and
-    DemoDICE's references do."""
+    DemoDICE's references do. ``logit_fn`` may be any scalar function of the input, e.g.
+    :func:`reference_cost` of the logit, which those references penalise. (They also add
+    float32's machine epsilon to the gradient before its norm; that is left out.)"""
     mix = torch.stack([torch.rand(x_a.shape[1], 1, generator=g) for g in generators])
     x = mix * x_a + (1 - mix) * x_b
     if rngs is not None:

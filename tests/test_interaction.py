@@ -724,6 +724,18 @@ def test_gail_fits_the_same_as_with_imitations_own_batches(hopper_ds, monkeypatc
     assert skipped.info["disc_loss_last"] == full.info["disc_loss_last"]
 
 
+def test_the_log_prob_skip_is_one_class_per_trainer_and_only_for_gail():
+    from imitation.algorithms.adversarial.airl import AIRL
+    from imitation.algorithms.adversarial.gail import GAIL
+
+    from baselines.interaction.adversarial import without_policy_log_probs
+
+    assert without_policy_log_probs(GAIL) is without_policy_log_probs(GAIL)
+    assert issubclass(without_policy_log_probs(GAIL), GAIL)
+    with pytest.raises(TypeError, match="AIRL is not a GAIL trainer"):
+        without_policy_log_probs(AIRL)
+
+
 def test_reference_options_of_2iwil_and_trex():
     from baselines.confidence import cu_risk
     from baselines.trex import TREXReward

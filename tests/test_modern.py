@@ -129,17 +129,22 @@ def test_reads_only_what_it_declares(name):
 
 @pytest.mark.parametrize("name", MODERN)
 def test_deterministic_and_batched_like_alone(name):
-    # DemoDICE's exponential weights amplify float rounding (batched matrix products of 1 or 2
-    # fits round differently) by ~10x per 20 steps: compare it after a few steps
-    few = {"ileed": {"iterations": 40}, "demodice": {"steps": 5}}.get(name, {"steps": 60})
-    method = _method(name, **few)
-    a, b = _input(method.needs, seed=0, n=600, clean_n=100), _input(method.needs, seed=1,
-                                                                      n=600, clean_n=100)
+    steps = {"ileed": {"iterations": 40}}.get(name, {"steps": 60})
+    method = _method(name, **steps)
+    a, b, c = (_input(method.needs, seed=k, n=600, clean_n=100) for k in (0, 1, 2))
     s = np.linspace(-3, 3, 31)[:, None]
     alone = [method.fit(d).policy.act(s) for d in (a, b)]
-    again = method.fit(a).policy.act(s)
+    np.testing.assert_array_equal(alone[0], method.fit(a).policy.act(s))
     together = [f.policy.act(s) for f in method.fit_many([a, b])]
-    np.testing.assert_array_equal(alone[0], again)
+    # a fit in a batch does not depend on the other fits of the batch, bit for bit
+    np.testing.assert_array_equal(together[0], method.fit_many([a, c])[0].policy.act(s))
+    # and equals its fit alone up to rounding (batched matrix products of 1 or 2 fits round
+    # differently); DemoDICE's exponential weights (alpha 0) amplify rounding ~10x a step,
+    # so it is compared after two steps
+    if name == "demodice":
+        method = _method(name, steps=2)
+        alone = [method.fit(d).policy.act(s) for d in (a, b)]
+        together = [f.policy.act(s) for f in method.fit_many([a, b])]
     for x, y in zip(alone, together):
         np.testing.assert_allclose(x, y, atol=1e-5)
     assert not np.allclose(alone[0], alone[1])  # the seed matters
@@ -184,6 +189,14 @@ def test_discrete_actions(name):
     ("ileed", {"restarts": 0}, "restarts must be a positive"),
     ("iswbc", {"activation": "gelu"}, "activation must be one of"),
     ("dwbc", {"steps": 0}, "steps must be a positive"),
+    ("iswbc", {"weight_form": "clipped"}, "weight_form must be one of reference, ratio"),
+    ("iswbc", {"penalty_on": "d"}, "penalty_on must be one of cost, logit"),
+    ("iswbc", {"disc_init": "xavier"}, "disc_init must be one of torch, keras"),
+    ("demodice", {"reward_form": "d"}, "reward_form must be one of"),
+    ("demodice", {"net_init": "he"}, "net_init must be one of"),
+    ("ileed", {"reduction": "max"}, "reduction must be 'sum' or 'mean'"),
+    ("dwbc", {"standardize_over": "clean"}, "standardize_over must be one of union, noisy"),
+    ("dwbc", {"std_epsilon": -1e-3}, "std_epsilon must be >= 0"),
 ])
 def test_bad_settings_refused_with_one_line(name, changes, match):
     cls = get_method(name)
@@ -203,3 +216,47 @@ def test_config_round_trip_and_profile_budget(name):
         assert cls.budget(cfg) >= 1
     paper, quick = (cls.configure(PROFILES.spec(p), {}) for p in ("paper", "quick"))
     assert cls.budget(paper) > cls.budget(quick)
+
+
+def test_keras_init_as_the_tensorflow_references_start_their_networks():
+    from baselines.offline_il import StackedMLP
+
+    gens = [torch.Generator().manual_seed(k) for k in (0, 1)]
+    net = StackedMLP(gens, (400, 300, 1), "relu", init="keras", last_bias=False)
+    w0, w1 = (w.detach() for w in net.weights)
+    std = (2 / 400) ** 0.5
+    assert abs(float(w0.std()) - std) < 0.03 * std  # he_normal: variance 2 / fan_in
+    assert float(w0.abs().max()) <= 2 * std / 0.87962566103423978 + 1e-6  # truncated at 2 std
+    assert float(w1.std()) == pytest.approx((2 / 300) ** 0.5, rel=0.15)
+    assert not torch.equal(w0[0], w0[1])  # each fit from its own generator
+    assert all(float(b.detach().abs().max()) == 0 for b in net.biases)
+    assert not net.biases[-1].requires_grad and net.biases[0].requires_grad
+    glorot = StackedMLP(gens, (400, 300, 1), "relu", init="keras")
+    assert float(glorot.weights[-1].detach().abs().max()) <= (6 / 301) ** 0.5  # Dense's default
+    assert glorot.biases[-1].requires_grad
+
+
+def test_reference_cost_is_the_bounded_negative_logit():
+    from baselines.offline_il import reference_cost
+
+    logit = torch.tensor([-40.0, -2.0, 0.0, 2.0, 40.0])
+    cost = reference_cost(logit)
+    d = torch.sigmoid(logit)
+    torch.testing.assert_close(cost, torch.log(1 / (d + 1e-3) - 1 + 1e-3))
+    assert abs(float(cost[2])) < 0.01 and float(cost[3]) == pytest.approx(-2.0, abs=0.02)
+    assert float(cost[0]) == pytest.approx(np.log(999.0), rel=1e-4)  # D -> 0
+    assert -14.0 < float(cost[-1]) < -13.5  # D -> 1: log(1 / 1.001 - 0.999), in float32
+
+
+@pytest.mark.parametrize("over,eps", [("union", 0.0), ("noisy", 1e-3)])
+def test_standardisation_statistics_are_the_named_sets(over, eps):
+    from baselines.offline_il import build_fit_data
+
+    method = _method("iswbc", standardize_over=over, std_epsilon=eps)
+    data = _input(method.needs, n=600, clean_n=100)
+    fit = build_fit_data([data], method.config, clean=True, tag=0)
+    noisy = np.asarray(data.granted_value(Info.PAIRS, "pairs").observations, np.float64)
+    seen = noisy if over == "noisy" else np.concatenate([noisy, data.clean.observations])
+    std = fit.standardizers[0]
+    np.testing.assert_allclose(std.mean, seen.mean(0))
+    np.testing.assert_allclose(std.std, seen.std(0) + eps)

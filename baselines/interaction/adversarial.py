@@ -11,6 +11,7 @@ Wu et al. (2019) reference code uses the opposite labels (agent = 1) with reward
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -127,11 +128,12 @@ def disc_updates(cfg: AdversarialConfig, round_index: int, rollout: int, batch: 
     return epochs * max(1, rollout // batch)
 
 
+@functools.cache
 def without_policy_log_probs(cls: type) -> type:
     """``cls`` (imitation's GAIL or a subclass) without the generator's log-probabilities of
     every discriminator minibatch: imitation computes them (a policy pass over the batch)
     for AIRL's discriminator, and GAIL's ignores them, so the records are unchanged (tested)
-    and each discriminator step is cheaper."""
+    and each discriminator step is cheaper. One class per trainer class (cached)."""
     from imitation.algorithms.adversarial.gail import GAIL
 
     if not issubclass(cls, GAIL):
