@@ -25,8 +25,17 @@ Deliberate fix: the reference's normalised reward wrapper sums every member into
 but returns ``r_hat / len(models)``, i.e. the LAST member's reward divided by the ensemble
 size: effectively a single model.  We use the ensemble average it intended.
 
-Budget on Hopper: the reference trains PPO on the learned reward for 1M env steps, in 5 runs
-(seeds); our ``paper`` profile gives one 1M-step run per seed (``quick`` 200k).
+Budget on Hopper: the reference trains PPO on the learned reward for 1M env steps, in 5 PPO
+runs on the same reward nets; our ``paper`` profile gives one reward ensemble and one 1M-step
+run per seed (``quick`` 200k).
+
+The reference's learner is OpenAI baselines' ``ppo2`` with its MuJoCo defaults, whose
+learning rate decays linearly to 0 over the run's 1M steps and whose value loss is clipped
+(0.2); its reward nets start from N(0, 0.02) weights and zero biases. Table 1's T-REX row takes
+all three (``PAPER_TREX`` in ``bench/harness/suites.py``); the method's defaults keep SB3's
+constant rate, unclipped value loss and torch's initialisation. Not reproduced: the reference
+scores an episode's last step on the next episode's reset observation (its vector env resets
+before returning); ours scores the true final observation.
 """
 
 from __future__ import annotations
@@ -49,6 +58,7 @@ from bench.harness.suites import Cell, Profile
 
 PAIRS_PAPER = 10_000
 STEPS_PAPER = 10_000
+REWARD_INITS = ("torch", "reference")
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,9 @@ class TREXConfig(InteractionConfig):
             received (the reference penalises the unclipped ones: a named deviation).
         reward_ensemble: ``"mean"`` (ours: the average of the members' normalised rewards) or
             ``"last_over_n"`` (the reference's wrapper: the last member's divided by n).
+        reward_init: the reward nets' initial weights: ``"torch"`` (``nn.Linear``'s) or
+            ``"reference"`` (N(0, 0.02) weights, zero biases: the reference's
+            ``tf_commons/ops.py`` ``Linear``).
     """
 
     n_models: int = 5
@@ -89,12 +102,16 @@ class TREXConfig(InteractionConfig):
     ctrl_coeff: float = 0.1
     reward_ensemble: str = "mean"
     normalize_reward: bool = True
+    reward_init: str = "torch"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.reward_ensemble not in ("mean", "last_over_n"):
             raise ValueError(f"reward_ensemble must be 'mean' or 'last_over_n', got "
                              f"{self.reward_ensemble!r}")
+        if self.reward_init not in REWARD_INITS:
+            raise ValueError(f"reward_init must be one of {', '.join(REWARD_INITS)}, got "
+                             f"{self.reward_init!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -171,10 +188,17 @@ class RewardEnsemble:
     """K reward nets r_k(s) on (standardised) observations, 2 x 256 ReLU each."""
 
     def __init__(self, obs_dim: int, n_models: int, hidden: tuple[int, ...],
-                 mean: np.ndarray, std: np.ndarray, seed: int) -> None:
-        """Fresh members (torch default init, seeded)."""
+                 mean: np.ndarray, std: np.ndarray, seed: int, init: str = "torch") -> None:
+        """Fresh members, seeded: torch's default init, or the reference's (``init``)."""
         torch.manual_seed(int(seed))
         self.nets = [self._net(obs_dim, hidden) for _ in range(n_models)]
+        if init == "reference":
+            with torch.no_grad():
+                for net in self.nets:
+                    for layer in net:
+                        if isinstance(layer, torch.nn.Linear):
+                            layer.weight.normal_(0.0, 0.02)
+                            layer.bias.zero_()
         self.mean = torch.as_tensor(np.asarray(mean, np.float32))
         self.std = torch.as_tensor(np.asarray(std, np.float32))
 
@@ -289,7 +313,8 @@ def fit_reward_ensemble(obs: np.ndarray, episode_starts: np.ndarray, ranking: np
     mean = obs.mean(0) if cfg.standardize_obs else np.zeros(obs.shape[1], np.float32)
     std = obs.std(0) if cfg.standardize_obs else np.ones(obs.shape[1], np.float32)
     std = np.where(std > 1e-6, std, 1.0)
-    ens = RewardEnsemble(obs.shape[1], cfg.n_models, tuple(cfg.hidden), mean, std, seed)
+    ens = RewardEnsemble(obs.shape[1], cfg.n_models, tuple(cfg.hidden), mean, std, seed,
+                         cfg.reward_init)
     x = ens.inputs(obs)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 31]))
     valid_acc, losses = [], []
@@ -366,6 +391,8 @@ class TREX(InteractionMethod):
                    "then PPO on the averaged learned reward")
     needs: ClassVar[frozenset[str]] = frozenset({Info.PAIRS, Info.RANKING, Info.ENV})
     Config: ClassVar[type] = TREXConfig
+    added_config_fields: ClassVar[dict[str, Any]] = {**InteractionMethod.added_config_fields,
+                                                     "reward_init": "torch"}
     scaled_fields: ClassVar[dict[str, tuple[int, int]]] = {
         "n_pairs": (PAIRS_PAPER, 200), "train_steps": (STEPS_PAPER, 50)}
     # dry-run rates: PPO on the learned reward at about imitation GAIL's rate (the published

@@ -763,11 +763,30 @@ def test_reference_options_of_2iwil_and_trex():
     last = TREXReward(Ens(), box, 10.0, 0.0, "last_over_n")(obs, acts, obs, None)
     # each member's running std of a constant is ~0: normalised rewards clip at +10
     assert np.allclose(mean, 10.0) and np.allclose(last, 10.0 / 3)
-    from bench.harness.suites import PAPER_2IWIL, PAPER_DRIL
+    from bench.harness.suites import PAPER_2IWIL, PAPER_DRIL, PAPER_TREX
 
     rows = {v.label: dict(v.overrides) for v in SUITES.spec("table1").variants}
     assert rows["2IWIL"] == dict(PAPER_2IWIL) and rows["DRIL"] == dict(PAPER_DRIL)
-    assert rows["T-REX"] == {}  # our ensemble average stays the row; the reference is an option
+    # the reference's PPO schedule, value clip and reward-net init; our ensemble average stays
+    assert rows["T-REX"] == dict(PAPER_TREX) and "reward_ensemble" not in rows["T-REX"]
+
+
+def test_trex_reference_init_draws_the_references_weights():
+    from baselines.trex import RewardEnsemble, TREXConfig
+
+    mean, std = np.zeros(11), np.ones(11)
+    ref = RewardEnsemble(11, 2, (256, 256), mean, std, seed=0, init="reference")
+    for net in ref.nets:
+        for layer in net:
+            if isinstance(layer, torch.nn.Linear):
+                assert float(layer.bias.abs().max()) == 0.0
+                assert abs(float(layer.weight.std()) - 0.02) < 0.004
+    again = RewardEnsemble(11, 2, (256, 256), mean, std, seed=0, init="reference")
+    assert torch.equal(ref.nets[1][0].weight, again.nets[1][0].weight)
+    default = RewardEnsemble(11, 2, (256, 256), mean, std, seed=0)
+    assert float(default.nets[0][0].bias.abs().max()) > 0  # torch's uniform init
+    with pytest.raises(ValueError, match="reward_init must be one of torch, reference"):
+        TREXConfig(reward_init="xavier")
 
 
 @pytest.mark.parametrize("name", ["ic-gail", "2iwil"])

@@ -43,7 +43,9 @@ class InteractionConfig(MethodConfig):
     Table 3: horizon 2048, Adam 3e-4, 10 epochs, minibatch 64, gamma 0.99, GAE lambda 0.95,
     clip 0.2), which are also OpenAI baselines' ``ppo2`` MuJoCo defaults (the learner of the
     T-REX reference, with ``vf_coef`` 0.5 and gradient-norm clip 0.5, value net separate) and
-    the DRIL reference's ``continous-control`` settings (minus its linear learning-rate decay);
+    the DRIL reference's ``continous-control`` settings, minus two settings of both references
+    that Table 1's rows add (``PAPER_TREX``, ``PAPER_DRIL``): the linear learning-rate decay
+    and the clipped value loss;
     NOTES section 5: the same settings trained this project's Hopper expert.  The policy is
     SB3's ``MlpPolicy`` default for PPO: separate 64x64 tanh actor and critic, a Gaussian with
     state-independent log std initialised at 0.

@@ -297,6 +297,14 @@ PAPER_DRIL: tuple[tuple[str, Any], ...] = (("ppo_lr_schedule", "linear"),
                                           ("vecnorm_reward_clip", 1e9),
                                           ("rollout_mode_prob", 0.1))
 
+#: T-REX as the reference runs it (hiwonjoon/ICML2019-TREX, ``mujoco/``): baselines' ``ppo2``
+#: MuJoCo defaults decay the learning rate linearly to 0 over the README's 1M env steps and
+#: clip the value loss at 0.2; the reward nets start from N(0, 0.02) weights, zero biases
+PAPER_TREX: tuple[tuple[str, Any], ...] = (("ppo_lr_schedule", "linear"),
+                                          ("ppo_lr_horizon", 1_000_000),
+                                          ("ppo_clip_range_vf", 0.2),
+                                          ("reward_init", "reference"))
+
 MUJOCO = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4", "Ant-v4")
 DISCRETE = ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v2")
 BC_FAMILY = (Variant("bc-single", "BC-Single"), Variant("bc-ensemble", "BC-Ensemble"),
@@ -345,7 +353,7 @@ for _s in [
     Suite("table1", "Table 1: pooled data (10,000 pairs at each eps in 0, 0.05, ..., 1), "
           "interaction baselines vs BCND",
           (Variant("ic-gail", "IC-GAIL", PAPER_WU_TRPO), Variant("2iwil", "2IWIL", PAPER_2IWIL),
-           Variant("t-rex", "T-REX"),
+           Variant("t-rex", "T-REX", PAPER_TREX),
            Variant("gail", "GAIL", PAPER_GAIL), Variant("gail", "GAIL(imitation)"),
            Variant("dril", "DRIL", PAPER_DRIL), Variant("bcnd", "BCND")),
           ("Ant-v4", "HalfCheetah-v4", "Hopper-v4"), eps=(None,), n_pairs=(10_000,)),
