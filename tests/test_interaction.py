@@ -779,12 +779,12 @@ def test_trex_reference_init_draws_the_references_weights():
     for net in ref.nets:
         for layer in net:
             if isinstance(layer, torch.nn.Linear):
-                assert float(layer.bias.abs().max()) == 0.0
-                assert abs(float(layer.weight.std()) - 0.02) < 0.004
+                assert float(layer.bias.detach().abs().max()) == 0.0
+                assert abs(float(layer.weight.detach().std()) - 0.02) < 0.004
     again = RewardEnsemble(11, 2, (256, 256), mean, std, seed=0, init="reference")
     assert torch.equal(ref.nets[1][0].weight, again.nets[1][0].weight)
     default = RewardEnsemble(11, 2, (256, 256), mean, std, seed=0)
-    assert float(default.nets[0][0].bias.abs().max()) > 0  # torch's uniform init
+    assert float(default.nets[0][0].bias.detach().abs().max()) > 0  # torch's uniform init
     with pytest.raises(ValueError, match="reward_init must be one of torch, reference"):
         TREXConfig(reward_init="xavier")
 
