@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 import torch
 
 from baselines.dwbc import CLEAN_PAIRS
-from baselines.iswbc import PENALTY_ON, disc_step, discriminator, one_of
+from baselines.iswbc import PENALTY_ON, disc_step, discriminator
 from baselines.offline_il import (
     INITS,
     FitData,
@@ -44,6 +44,7 @@ from baselines.offline_il import (
     StackedMLP,
     adam,
     in_unit_interval,
+    one_of,
     positive,
     reference_cost,
 )

@@ -41,6 +41,7 @@ from baselines.offline_il import (
     StackedMLP,
     adam,
     gradient_penalty,
+    one_of,
     positive,
     reference_cost,
 )
@@ -98,12 +99,6 @@ class ISWBCConfig(OfflineILConfig):
 WEIGHT_FORMS = ("reference", "ratio")
 PENALTY_ON = ("cost", "logit")
 
-
-def one_of(cfg: Any, name: str, allowed: tuple[str, ...]) -> None:
-    """One-line refusal of a field outside ``allowed``."""
-    value = getattr(cfg, name)
-    if value not in allowed:
-        raise InputError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
 
 
 def discriminator(data: FitData, hidden: tuple[int, ...], *, init: str = "torch",

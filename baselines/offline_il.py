@@ -96,9 +96,7 @@ class OfflineILConfig(MethodConfig):
                              f"got {self.activation!r}")
         if not self.learning_rate > 0:
             raise InputError(f"learning_rate must be positive, got {self.learning_rate}")
-        if self.standardize_over not in STANDARDIZE_OVER:
-            raise InputError(f"standardize_over must be one of {', '.join(STANDARDIZE_OVER)}, "
-                             f"got {self.standardize_over!r}")
+        one_of(self, "standardize_over", STANDARDIZE_OVER)
         if isinstance(self.std_epsilon, bool) or not self.std_epsilon >= 0:
             raise InputError(f"std_epsilon must be >= 0, got {self.std_epsilon!r}")
         positive(self, ())
@@ -114,6 +112,13 @@ def positive(cfg: Any, names: Sequence[str]) -> None:
         value = getattr(cfg, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
             raise InputError(f"{name} must be a positive number, got {value!r}")
+
+
+def one_of(cfg: Any, name: str, allowed: Sequence[str]) -> None:
+    """One-line refusal of a field outside ``allowed``."""
+    value = getattr(cfg, name)
+    if value not in allowed:
+        raise InputError(f"{name} must be one of {', '.join(allowed)}, got {value!r}")
 
 
 def in_unit_interval(cfg: Any, names: Sequence[str], *, closed: bool = False) -> None:
