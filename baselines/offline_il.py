@@ -161,6 +161,8 @@ class StackedMLP(nn.Module):
             w = [_initial_weight(fan_in, fan_out, g, init, last and last_bias)
                  for g in generators]
             if init == "torch":
+                # drawn even for an untrained last bias (then discarded), so that every later
+                # draw from the fit's generator is the same with or without one
                 bound = 1.0 / math.sqrt(fan_in)
                 b = [(torch.rand(1, fan_out, generator=g) * 2 - 1) * bound for g in generators]
             else:
