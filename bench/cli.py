@@ -230,16 +230,27 @@ def _cmd_run(args: argparse.Namespace) -> None:
 
 def dry_run_lines(plan: RunPlan) -> list[str]:
     """What ``bench run --dry-run`` prints of a :class:`~bench.harness.runner.RunPlan`: the
-    cells, one a line, then the estimate of their cost and where its rates come from."""
-    est = plan.estimate
-    lines = [f"suite {plan.suite}, profile {plan.profile.name}: {len(plan.cells)} cells"]
+    cells, one a line, each marked done, stale or to run by the results folder's records,
+    then the estimate of the pending cells' cost and where its rates come from."""
+    est, progress = plan.estimate, plan.progress
+    done = {c.cell_id for c in progress.done} if progress else set()
+    stale = dict(progress.stale) if progress else {}
+    n_pending = len(plan.cells) - len(done)
+    head = (f"suite {plan.suite}, profile {plan.profile.name}: {len(plan.cells)} cells, "
+            f"{len(done)} already done in {plan.results}, {n_pending} to run")
+    if stale:
+        head += (f" ({len(stale)} of them stale: a run replaces them only with "
+                 "--rerun-stale)")
+    lines = [head]
     for c in plan.cells:
         flag = "  (method not registered)" if c.method in plan.unregistered else ""
+        flag += ("  done" if c.cell_id in done else
+                 f"  stale: {stale[c.cell_id]}" if c.cell_id in stale else "")
         eps = (f"demos({len(c.demonstrators)})" if c.demonstrators is not None
                else c.dataset.eps_label)
         lines.append(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} "
                      f"N={c.n_pairs:<7} seed={c.seed}{flag}")
-    lines.append(f"estimate: ~{est.cpu_hours:.2f} CPU-hours on one core "
+    lines.append(f"estimate of the {n_pending} to run: ~{est.cpu_hours:.2f} CPU-hours on one core "
                  f"({est.train_hours:.2f} h training, {est.eval_hours:.2f} h evaluation of "
                  f"about {est.eval_env_steps:.3g} env steps, {est.build_hours:.2f} h "
                  f"building datasets); {plan.rates}")

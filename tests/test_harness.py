@@ -316,8 +316,8 @@ def test_failing_cell_is_recorded_and_suite_goes_on(tmp_path, monkeypatch):
 def test_dry_run_lists_cells_and_estimate():
     out = _cli("run", "--suite", "fig2", "--dry-run")
     assert out.returncode == 0, out.stderr
-    assert "suite fig2, profile paper: 1080 cells" in out.stdout
-    assert "estimate:" in out.stdout
+    assert "suite fig2, profile paper: 1080 cells, " in out.stdout
+    assert "to run" in out.stdout and "estimate of the " in out.stdout
 
 
 def test_dry_run_rates_come_from_the_named_source(monkeypatch):

@@ -151,6 +151,29 @@ def test_a_changed_variant_supersedes_its_rows_records(tmp_path):
     assert stale_in_folder(tmp_path) == {}  # an unregistered suite: nothing to compare with
 
 
+def test_dry_run_counts_what_the_folder_holds(tmp_path, smoke_profile, capsys):
+    """A dry run against a results folder marks each cell done, stale or to run, estimates
+    only what is left, and writes nothing."""
+    opts = dict(results=str(tmp_path), dry_run=True)
+    fresh = runner.main(_args(results=str(tmp_path / "none"), dry_run=True))
+    assert len(fresh.progress.pending) == 3 and fresh.estimate.cpu_hours > 0
+    assert not (tmp_path / "none").exists()
+    runner.main(_args(suite="smoke", filter="method=bc-single", results=str(tmp_path)))
+    before = _tree_digest(tmp_path)
+    part = runner.main(_args(**opts))
+    assert [c.method for c in part.progress.done] == ["bc-single"]
+    assert len(part.progress.pending) == 2
+    assert 0 < part.estimate.cpu_hours < fresh.estimate.cpu_hours
+    assert cli.main(["run", "--suite", "smoke", "--dry-run", "--results", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"3 cells, 1 already done in {tmp_path}, 2 to run" in out
+    assert "estimate of the 2 to run:" in out
+    smoke_profile(eval_episodes=3)
+    stale = runner.main(_args(**opts))
+    assert len(stale.progress.stale) == 1 and len(stale.progress.pending) == 3
+    assert _tree_digest(tmp_path) == before
+
+
 def test_stale_refusal_as_a_user_sees_it(tmp_path, smoke_profile, capsys):
     assert cli.main(["run", "--suite", "smoke", "--no-report", "--results", str(tmp_path)]) == 0
     smoke_profile(eval_episodes=3)

@@ -127,10 +127,9 @@ class RunPlan:
         cells: every cell of the suite after ``--set`` and ``--filter``, in suite order.
         results: the results folder.
         unregistered: methods the cells name that no one registered.
-        estimate: the cost of the cells (dry run), else None.
+        estimate: the cost of the pending cells (dry run), else None.
         rates: where the estimate's rates come from (dry run), else empty.
-        progress: the folder's records as the run found them (real run); None for a dry
-            run, which reads no records.
+        progress: the folder's records as the run (or the dry run) found them.
     """
 
     profile: Profile
@@ -355,14 +354,26 @@ def _results_folder(options: RunOptions, cells: list[Cell]) -> Path:
 
 
 def plan(options: RunOptions) -> RunPlan:
-    """The cells of a run and the estimate of their cost; touches no files (``--dry-run``)."""
+    """The cells of a run, which of them the results folder already holds, and the estimate
+    of what is left to compute (``--dry-run``).
+
+    The folder's records are read, as the run would read them, but nothing is written and
+    no lock is taken; a folder that does not exist yet holds nothing. Stale cells are among
+    the pending ones (a run without ``--rerun-stale`` refuses them).
+    """
     profile, cells = resolve(options.suite, options.profile, options.filter, list(options.sets))
     methods = load_methods()
+    results = _results_folder(options, cells)
+    records_dir = results / "records"
+    stored = stored_records(records_dir) if records_dir.is_dir() else {}
+    progress = split_done(cells, profile, stored)
+    pending = list(progress.pending)
     with rate_source(options.rates):
-        cost, rates = estimate(profile, cells), rates_note(cells)
-    return RunPlan(profile, tuple(cells), _results_folder(options, cells),
+        cost = estimate(profile, pending) if pending else Estimate(0.0, 0, 0.0, 0.0, 0.0)
+        rates = rates_note(pending or cells)
+    return RunPlan(profile, tuple(cells), results,
                    unregistered=frozenset(c.method for c in cells if c.method not in methods),
-                   estimate=cost, rates=rates)
+                   estimate=cost, rates=rates, progress=progress)
 
 
 def run(options: RunOptions) -> RunPlan:
