@@ -233,9 +233,8 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
     cells, one a line, each marked done, stale or to run by the results folder's records,
     then the estimate of the pending cells' cost and where its rates come from."""
     est, progress = plan.estimate, plan.progress
-    done = {c.cell_id for c in progress.done} if progress else set()
-    stale = dict(progress.stale) if progress else {}
-    n_pending = len(plan.cells) - len(done)
+    done, stale = {c.cell_id for c in progress.done}, progress.stale
+    n_pending = len(progress.pending)
     head = (f"suite {plan.suite}, profile {plan.profile.name}: {len(plan.cells)} cells, "
             f"{len(done)} already done in {plan.results}, {n_pending} to run")
     if stale:
