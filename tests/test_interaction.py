@@ -320,6 +320,22 @@ def test_confidence_classifier_separates_clean_from_noisy():
     assert res.predicted[unl & clean].mean() > res.predicted[unl & ~clean].mean() + 0.2
 
 
+def test_reference_classifier_loss_leaves_every_confidence_near_the_prior():
+    # the reference's batch-averaged loss weights mean(l) by mean(r), so no pair's own label
+    # reaches the classifier: on a clean / noisy mix it cannot tell the halves apart, where
+    # the per-pair loss can (sanity-mix's 2IWIL and 2IWIL(per-pair) rows)
+    x, clean = _synthetic_pairs(3000, noisy_share=0.5, seed=0)
+    labelled = np.random.default_rng(1).random(len(x)) < 0.2
+    conf = np.where(labelled, clean.astype(float), np.nan)
+    unl = ~labelled
+    gap = {}
+    for per_pair in (True, False):
+        res = train_confidence_classifier(x, conf, labelled, steps=600, seed=0, lr=3e-3,
+                                          per_pair=per_pair)
+        gap[per_pair] = res.predicted[unl & clean].mean() - res.predicted[unl & ~clean].mean()
+    assert gap[True] > 0.2 and abs(gap[False]) < 0.05, gap
+
+
 def test_cu_risk_is_non_negative_and_branches():
     torch.manual_seed(0)
     lc, lu = torch.randn(64) * 5, torch.randn(256) * 5

@@ -373,8 +373,12 @@ for _s in [
           ("Hopper-v4", "HalfCheetah-v4"), eps=(None,), n_pairs=(10_000,), seeds=2),
     Suite("sanity-mix", "2IWIL and IC-GAIL (Table 1's settings) where their paper's assumptions "
           "hold: an equal mix of a clean (eps 0) and a fully noisy (eps 1) demonstrator, "
-          "confidence 1 and 0, a fifth labelled; GAIL and BC-Single on the same data, 2 runs",
+          "confidence 1 and 0, a fifth labelled; GAIL and BC-Single on the same data, 2 runs; "
+          "2IWIL once more with its classifier's loss per pair (the reference's batch-averaged "
+          "loss leaves every confidence at the prior)",
           (Variant("ic-gail", "IC-GAIL", PAPER_WU_TRPO), Variant("2iwil", "2IWIL", PAPER_2IWIL),
+           Variant("2iwil", "2IWIL(per-pair)",
+                   (("classifier_loss", "per_pair"), *PAPER_2IWIL[1:])),
            Variant("gail", "GAIL(imitation)"), Variant("bc-single", "BC-Single")),
           ("Hopper-v4", "HalfCheetah-v4"), eps=((0.0, 1.0),), seeds=2),
     Suite("experts", "expert strength: Table 2's BC-Single, BC-Ensemble(K=5) and "
