@@ -378,7 +378,8 @@ for _s in [
           "loss leaves every confidence at the prior)",
           (Variant("ic-gail", "IC-GAIL", PAPER_WU_TRPO), Variant("2iwil", "2IWIL", PAPER_2IWIL),
            Variant("2iwil", "2IWIL(per-pair)",
-                   (("classifier_loss", "per_pair"), *PAPER_2IWIL[1:])),
+                   tuple((k, "per_pair" if k == "classifier_loss" else v)
+                         for k, v in PAPER_2IWIL)),
            Variant("gail", "GAIL(imitation)"), Variant("bc-single", "BC-Single")),
           ("Hopper-v4", "HalfCheetah-v4"), eps=((0.0, 1.0),), seeds=2),
     Suite("experts", "expert strength: Table 2's BC-Single, BC-Ensemble(K=5) and "
