@@ -53,7 +53,7 @@ import torch
 from stable_baselines3 import PPO
 
 from baselines.interaction.config import InteractionConfig
-from baselines.interaction.learners import run_ppo_on_reward
+from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
 from bench.harness.methods import FitResult, MethodInput, register_method
@@ -303,8 +303,8 @@ class DRIL(InteractionMethod):
         def bc_steps(ppo: BCRegularizedPPO) -> tuple[int, dict[str, Any]]:
             return ppo.bc_grad_steps, {"interleaved_bc_steps": ppo.bc_grad_steps - warm["steps"]}
 
-        res = run_ppo_on_reward(cfg, data, reward, ppo_cls=BCRegularizedPPO,
-                                before_learn=warm_start, after_learn=bc_steps)
+        res = run_on_reward(cfg, data, reward, ppo_cls=BCRegularizedPPO,
+                            before_learn=warm_start, after_learn=bc_steps)
         member_steps = sum(m.total_member_grad_steps for m in members)
         info = {"rounds": res.info["rounds"], "rollout": res.info["rollout"],
                 "horizon": cfg.horizon, "threshold": reward.threshold,

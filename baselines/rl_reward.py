@@ -11,8 +11,8 @@ can is not.
 The learner is exactly an interaction row's (:class:`LearnerChoice`: PPO, or TRPO with Wu et
 al.'s settings; the profile's budget and rollout split; the same policy network, observation
 and reward normalisation and learning-rate schedule), built by the same functions
-(:func:`~baselines.interaction.learners.make_learner`); only the reward wrapper is left out.
-Which row's learner a suite row reproduces is its overrides
+(:func:`~baselines.interaction.learners.run_on_reward`, as DRIL's and T-REX's); only the
+reward wrapper is left out.  Which row's learner a suite row reproduces is its overrides
 (:data:`bench.harness.suites.ENV_REWARD_ROWS`).  Records carry the learning curve like every
 interaction method's.
 """
@@ -23,18 +23,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from baselines.interaction.config import InteractionConfig, LearnerChoice
-from baselines.interaction.envs import make_venv, policy_venv
-from baselines.interaction.learners import (
-    CurveCallback,
-    check_budget,
-    env_budget,
-    learner_grad_steps,
-    make_learner,
-    report_curve,
-    schedule,
-)
+from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
-from baselines.interaction.policy import SB3PolicyAdapter
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
 
 
@@ -68,19 +58,4 @@ class EnvRewardRL(InteractionMethod):
 
     def fit(self, data: MethodInput) -> FitResult:
         """The learner on the environment's reward, curve points as the others take them."""
-        import torch
-
-        cfg = self.config
-        budget = env_budget(cfg, data)
-        sched = schedule(cfg, budget)
-        torch.manual_seed(data.seed)
-        venv = policy_venv(make_venv(data, sched.n_envs, data.seed), cfg)
-        model = make_learner(cfg, venv, sched, data.seed)
-        model.learn(total_timesteps=sched.env_steps,
-                    callback=CurveCallback(data, sched.env_steps))
-        report_curve(model, data, sched.env_steps, final=True)
-        used = check_budget(model.num_timesteps, budget)
-        info = {"rounds": sched.n_rounds, "rollout": sched.rollout, "horizon": cfg.horizon,
-                "learner": type(model).__name__}
-        return FitResult(SB3PolicyAdapter.from_model(model, data.action_space),
-                         grad_steps=learner_grad_steps(cfg, sched), env_steps=used, info=info)
+        return run_on_reward(self.config, data, None)

@@ -50,7 +50,7 @@ import torch
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from baselines.interaction.config import InteractionConfig
-from baselines.interaction.learners import run_ppo_on_reward
+from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
 from bcnd.subnormals import subnormals_flushed
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
@@ -422,7 +422,7 @@ class TREX(InteractionMethod):
                                          cfg, data.seed)
         reward = TREXReward(ens, data.action_space, cfg.reward_clip, cfg.ctrl_coeff,
                             cfg.reward_ensemble)
-        res = run_ppo_on_reward(cfg, data, reward)
+        res = run_on_reward(cfg, data, reward)
         reward_steps = cfg.n_models * cfg.train_steps
         return dataclasses.replace(res, grad_steps=res.grad_steps + reward_steps,
                                    info={**res.info, **stats})

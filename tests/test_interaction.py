@@ -158,6 +158,24 @@ def test_env_reward_learner_is_paid_the_tasks_reward():
     assert (plain > 0.5).all()  # Hopper's alive bonus and forward reward, not a learned one
 
 
+def test_learner_choice_refuses_a_ppo_subclass_when_the_config_chooses_trpo():
+    """DRIL's BC-regularised PPO cannot be swapped for TRPO without anyone noticing."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from baselines.interaction.learners import make_learner
+
+    class MyPPO(PPO):
+        pass
+
+    cfg = METHODS.spec("rl-env-reward").Config(env_steps=256, ppo_n_steps=128, rl_algo="trpo")
+    venv = normalizer(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), cfg)
+    sched = schedule(cfg, 256)
+    assert type(make_learner(cfg, venv, sched, seed=0)).__name__ == "TRPO"
+    with pytest.raises(ValueError, match="MyPPO is a PPO subclass; the config chooses TRPO"):
+        make_learner(cfg, venv, sched, seed=0, ppo_cls=MyPPO)
+
+
 @pytest.mark.parametrize("label,suite,row", [("TRPO(env reward)", "table1", "2IWIL"),
                                              ("TRPO(env reward)", "table1", "IC-GAIL"),
                                              ("PPO(env reward)", "table1", "DRIL")])

@@ -11,7 +11,7 @@ IC-GAIL, T-REX).  What lives where:
   wrapper, fixed-horizon check, ``VecNormalize``) and the variable-horizon decision.
 * :mod:`~baselines.interaction.learners`: the env-step budget and its whole-rollout
   ``schedule``, PPO / TRPO construction, learning-rate decay, gradient-step accounting and
-  ``run_ppo_on_reward`` (DRIL, T-REX).
+  ``run_on_reward`` (DRIL, T-REX, ``rl-env-reward``).
 * :mod:`~baselines.interaction.policy`: ``SB3PolicyAdapter``, the harness's view of a trained
   SB3 policy.
 * :mod:`~baselines.interaction.demos`: demonstrations as arrays (pair features, episode ends,

@@ -1,6 +1,7 @@
 """The RL learners of the interaction methods: the env-step budget and its whole-rollout
 schedule, SB3 PPO and SB3-contrib TRPO built from a config (learning-rate decay included),
-gradient-step accounting, and PPO on a learned reward (DRIL, T-REX)."""
+gradient-step accounting, and the learner on a reward: learned (DRIL, T-REX) or the
+env's own (``rl-env-reward``)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from baselines.interaction.config import InteractionConfig
-from baselines.interaction.envs import make_venv, reward_venv
+from baselines.interaction.envs import make_venv, policy_venv, reward_venv
 from baselines.interaction.policy import SB3PolicyAdapter
 from bench.data.sb3_parts import ACTIVATIONS
 from bench.harness import curves
@@ -164,11 +165,14 @@ def make_trpo(cfg: Any, venv: VecEnv, sched: Schedule, seed: int) -> Any:
             seed=seed, device="cpu", verbose=0)
 
 
-def make_learner(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int) -> Any:
-    """PPO, or TRPO where the config chooses it (:class:`LearnerChoice`)."""
+def make_learner(cfg: InteractionConfig, venv: VecEnv, sched: Schedule, seed: int,
+                 ppo_cls: type[PPO] = PPO) -> Any:
+    """PPO (``ppo_cls``), or TRPO where the config chooses it (:class:`LearnerChoice`)."""
     if getattr(cfg, "rl_algo", "ppo") == "trpo":
+        if ppo_cls is not PPO:
+            raise ValueError(f"{ppo_cls.__name__} is a PPO subclass; the config chooses TRPO")
         return make_trpo(cfg, venv, sched, seed)
-    return make_ppo(cfg, venv, sched, seed)
+    return make_ppo(cfg, venv, sched, seed, cls=ppo_cls)
 
 
 def learner_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
@@ -180,36 +184,39 @@ def learner_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:
     return ppo_grad_steps(cfg, sched)
 
 
-def run_ppo_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable, *,
-                      ppo_cls: type[PPO] = PPO,
-                      before_learn: Callable[[PPO, VecNormalize], dict] | None = None,
-                      after_learn: Callable[[PPO], tuple[int, dict]] | None = None
-                      ) -> FitResult:
-    """PPO on a learned reward within the env-step budget (DRIL, T-REX).
+def run_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable | None, *,
+                  ppo_cls: type[PPO] = PPO,
+                  before_learn: Callable[[Any, VecNormalize], dict] | None = None,
+                  after_learn: Callable[[Any], tuple[int, dict]] | None = None
+                  ) -> FitResult:
+    """The config's learner on a reward within the env-step budget (DRIL, T-REX; with
+    ``reward_fn=None`` the env's own reward, ``rl-env-reward``).
 
-    Budget, whole-rollout schedule, training envs, the reward wrapper and normalisation
-    (:func:`reward_venv`), PPO (``ppo_cls``), learning, the budget check and the harness's
-    policy adapter.  ``before_learn(ppo, env)`` runs after PPO is built (a warm start, say)
-    and returns info entries; ``after_learn(ppo)`` returns (extra gradient steps, info).
+    Budget, whole-rollout schedule, training envs, the reward wrapper (:func:`reward_venv`;
+    none for the env's reward) and the policy-side stack (:func:`policy_venv`), the learner
+    (:func:`make_learner`, PPO as ``ppo_cls``), learning with the curve points, the budget
+    check and the harness's policy adapter.  ``before_learn(model, env)`` runs after the
+    learner is built (a warm start, say) and returns info entries; ``after_learn(model)``
+    returns (extra gradient steps, info).
     """
     budget = env_budget(cfg, data)
     sched = schedule(cfg, budget)
     venv = make_venv(data, sched.n_envs, data.seed)
-    env = reward_venv(venv, reward_fn, cfg)
-    ppo = make_ppo(cfg, env, sched, data.seed, cls=ppo_cls)
+    env = policy_venv(venv, cfg) if reward_fn is None else reward_venv(venv, reward_fn, cfg)
+    model = make_learner(cfg, env, sched, data.seed, ppo_cls=ppo_cls)
     info: dict[str, Any] = {"rounds": sched.n_rounds, "rollout": sched.rollout,
-                            "horizon": cfg.horizon}
+                            "horizon": cfg.horizon, "learner": type(model).__name__}
     if before_learn is not None:
-        info.update(before_learn(ppo, env))
-    ppo.learn(total_timesteps=sched.env_steps, callback=CurveCallback(data, sched.env_steps))
-    report_curve(ppo, data, sched.env_steps, final=True)
-    used = check_budget(ppo.num_timesteps, budget)
-    grad = ppo_grad_steps(cfg, sched)
+        info.update(before_learn(model, env))
+    model.learn(total_timesteps=sched.env_steps, callback=CurveCallback(data, sched.env_steps))
+    report_curve(model, data, sched.env_steps, final=True)
+    used = check_budget(model.num_timesteps, budget)
+    grad = learner_grad_steps(cfg, sched)
     if after_learn is not None:
-        extra, more = after_learn(ppo)
+        extra, more = after_learn(model)
         grad += extra
         info.update(more)
-    return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
+    return FitResult(SB3PolicyAdapter.from_model(model, data.action_space), grad_steps=grad,
                      env_steps=used, info=info)
 
 
