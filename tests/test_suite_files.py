@@ -70,6 +70,21 @@ def test_every_example_defines_its_cells_under_todays_configs(path, unregister):
         make_method(cell, profile)
 
 
+def test_the_learner_ceiling_rows_are_sanitys_on_table1s_third_task(unregister):
+    from bench.harness.cells import make_method
+    from bench.harness.suites import PROFILES, SUITES
+
+    suite = load_suite_file(REPO / "examples" / "learner-ceiling.toml")
+    unregister.append(suite.name)
+    paper = PROFILES.spec("paper")
+    sanity = {c.label: make_method(c, paper).config for c in SUITES.spec("sanity").cells(paper)
+              if c.method == "rl-env-reward"}
+    cells = suite.cells(paper)
+    assert {c.label for c in cells} == set(sanity) and {c.task for c in cells} == {"Ant-v4"}
+    for cell in cells:
+        assert make_method(cell, paper).config == sanity[cell.label], cell.label
+
+
 def test_the_rollout_split_rows_are_table1s_rows_but_for_the_split(unregister):
     from bench.harness.cells import make_method
     from bench.harness.suites import PROFILES, SUITES
