@@ -134,6 +134,10 @@ HEADLINES: dict[str, Headline] = {
     "sanity-long": Headline(
         "clean data (eps 0), 5M env steps, sampled, GAIL(imitation)", "sampled",
         (Pick("GAIL(imitation)", _CLEAN),), "docs/results/sanity.md"),
+    "learner-ceiling-paper": Headline(
+        "Ant's own reward, sampled, TRPO (2IWIL's and IC-GAIL's learner) → PPO (DRIL's)",
+        "sampled", (Pick("TRPO(env reward)", _CLEAN), Pick("PPO(env reward)", _CLEAN)),
+        "docs/results/sanity.md"),
     "modern-quick": Headline(
         "uniform eps 0.3, mean action, BC-Single → BCND → DWBC → ISW-BC → DemoDICE → ILEED",
         "mean action", tuple(Pick(label, _T2) for label in (
