@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from bench.harness.runner import RunPlan
+    from reports.readings import Readings
 
 ISSUES_HINT = "this is a bug in noisy-il-bench, not a problem with your input; please report it"
 
@@ -256,27 +257,32 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
     return lines
 
 
+def harness_readings() -> Readings:
+    """The harness's views of stored records, as every command that reads them passes them
+    to the reports: stale records, each profile's default protocol, configs under today's
+    code."""
+    from bench.harness.definition import config_as_now, stale_in_folder
+    from bench.harness.suites import report_acting
+    from reports.readings import Readings
+
+    return Readings(stale_of=stale_in_folder, acting_of=report_acting, config_of=config_as_now)
+
+
 def write_suite_report(results: str | Path) -> None:
     """The Markdown report of a results folder, stale records left out (after a run)."""
     import reports
-    from bench.harness.definition import config_as_now, stale_in_folder
-    from bench.harness.suites import report_acting
 
-    path = reports.write_report(results, formats=("md",), stale=stale_in_folder(results),
-                                acting_of=report_acting, config_of=config_as_now)
+    path = reports.write_report(results, formats=("md",), readings=harness_readings())
     print(f"report: {path}")
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
-    from bench.harness.definition import config_as_now, stale_in_folder
-    from bench.harness.suites import report_acting
     from reports import cli as report_cli
 
-    results = report_cli.resolve_results(args.results)
     report_cli.main(report_cli.ReportOptions(
-        results=results, format=args.format, out=args.out, figures=not args.no_figures,
-        stale=stale_in_folder(results), include_stale=args.include_stale, acting=args.acting,
-        acting_of=report_acting, config_of=config_as_now))
+        results=report_cli.resolve_results(args.results), format=args.format, out=args.out,
+        figures=not args.no_figures, include_stale=args.include_stale, acting=args.acting,
+        readings=harness_readings()))
 
 
 #: ``bench perf`` benchmarks: name -> (one line for the list, what it measures)
@@ -389,11 +395,10 @@ def _add_perf_options(parser: argparse.ArgumentParser, benchmark: str | None) ->
 
 
 def _cmd_summary(args: argparse.Namespace) -> None:
-    from bench.harness.definition import config_as_now, stale_in_folder
     from reports import summary
 
     sys.stdout.write(summary.run(Path(args.results), Path(args.update) if args.update else None,
-                                 stale_of=stale_in_folder, config_of=config_as_now))
+                                 readings=harness_readings()))
 
 
 def build_parser() -> argparse.ArgumentParser:

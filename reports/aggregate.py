@@ -18,7 +18,7 @@ Conventions (stated in every report):
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ import pandas as pd
 from bench.core.errors import RecordError
 from bench.harness.records import ResultRecord
 from reports import paper
+from reports.readings import AS_STORED, Readings
 
 #: The coordinates that define one setting (a table cell); seeds are aggregated over.
 KEYS: list[str] = ["suite", "label", "kind", "task", "noise", "eps", "n_pairs"]
@@ -102,33 +103,24 @@ def label_groups(frame: pd.DataFrame) -> dict[str, str]:
             for label, g in frame.groupby("label", sort=True)}
 
 
-#: ``config_of(record)``: the record's method config as the current code reads it (the
-#: command line passes the harness's ``config_as_now``; reports do not import the harness)
-ConfigOf = Callable[[ResultRecord], Mapping[str, Any]]
-
-
 def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
-                  acting_of: Callable[[str, str], str] | None = None,
-                  config_of: ConfigOf | None = None) -> pd.DataFrame:
+                  readings: Readings = AS_STORED) -> pd.DataFrame:
     """One row per record (ok and failed) with its coordinates, score, compute and error.
 
     ``eps`` is NaN for pooled (Table 1) data (:func:`setting_of`); ``score`` is NaN for
     failed cells.  ``score`` is the deterministic-acting score, with ``acting="stochastic"``
     the sampled-action one
     (NaN for records made before both were recorded), and with ``"profile"`` the one
-    ``acting_of(profile, task)`` names (the harness's ``report_acting``; deterministic when
-    none is given); the protocol used is column ``acting``, both scores are columns of their
-    own, beside the mean x distance per episode (locomotion tasks).  ``info_group`` is the
-    record's :func:`information_group`.  ``config_key`` identifies the record's experiment
-    (:func:`ok_cells` keeps one per setting) from ``config_of(record)`` where given (the
-    harness's ``config_as_now``: fields added since the record was written at their old
-    values), else from the stored config.
+    ``readings`` names for the record's profile and task (:meth:`Readings.protocol`); the
+    protocol used is column ``acting``, both scores are columns of their own, beside the mean
+    x distance per episode (locomotion tasks).  ``info_group`` is the record's
+    :func:`information_group`.  ``config_key`` identifies the record's experiment
+    (:func:`ok_cells` keeps one per setting) from its config as ``readings`` reads it
+    (:meth:`Readings.config`).
     """
     rows = []
     for r in records:
-        used = acting
-        if acting == "profile":
-            used = acting_of(r.profile, r.task) if acting_of else "deterministic"
+        used = readings.protocol(r, acting)
         err = r.error or {}
         message = str(err.get("message", "") or "").strip()
         ds = r.dataset or {}
@@ -153,7 +145,7 @@ def records_frame(records: Iterable[ResultRecord], acting: str = "profile",
             "demonstrator_normalized": _float(ds.get("demonstrator_normalized")),
             **{k: _float(comp.get(k)) for k in _COMPUTE},
             "created": r.created, "git_commit": r.git_commit,
-            "config_key": _config_key(config_of(r) if config_of else r.config),
+            "config_key": _config_key(readings.config(r)),
             "error_type": str(err.get("type", "") or ""),
             "error_message": message.splitlines()[0] if message else "",
         })

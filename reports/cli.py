@@ -6,11 +6,11 @@ Errors are raised as ``ValueError`` subclasses (:class:`~reports.report.ReportEr
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from reports.aggregate import ACTING, ConfigOf
+from reports.aggregate import ACTING
+from reports.readings import AS_STORED, Readings
 from reports.report import ReportError, report_formats, write_report
 
 DEFAULT_RESULTS = Path("results")
@@ -56,13 +56,11 @@ class ReportOptions:
         out: where to write the report; None for ``<results>/report``.
         figures: draw the figures.
         reps: bootstrap replications of the IQM intervals.
-        stale: {cell id: reason} of the stale records, computed by the caller from today's cell
-            definitions; None when none were looked for.
         include_stale: keep stale records in the tables, marked.
         acting: the score tabulated (see :func:`reports.report.build_report`).
-        acting_of: ``(profile, task) -> protocol`` for ``acting="profile"``.
-        config_of: ``record -> config`` as the current code reads it (see
-            :func:`reports.aggregate.records_frame`); None: the stored configs.
+        readings: the harness's views of the records (stale ones, default protocol, configs
+            under today's code; :class:`reports.readings.Readings`); the default reads them
+            as stored.
     """
 
     results: Path | None = None
@@ -70,11 +68,9 @@ class ReportOptions:
     out: Path | None = None
     figures: bool = True
     reps: int = 2000
-    stale: Mapping[str, str] | None = None
     include_stale: bool = False
     acting: str = "profile"
-    acting_of: Callable[[str, str], str] | None = None
-    config_of: ConfigOf | None = None
+    readings: Readings = AS_STORED
 
     def __post_init__(self) -> None:
         for name in ("results", "out"):
@@ -94,8 +90,7 @@ def main(options: ReportOptions) -> Path:
     """Run ``bench report`` for ``options``; prints and returns the path of the written report."""
     path = write_report(resolve_results(options.results), formats=(options.format,),
                         figures=options.figures, out_dir=options.out, reps=options.reps,
-                        stale=dict(options.stale) if options.stale is not None else None,
                         include_stale=options.include_stale, acting=options.acting,
-                        acting_of=options.acting_of, config_of=options.config_of)
+                        readings=options.readings)
     print(path)
     return path

@@ -14,7 +14,7 @@ budget, not the method, set the number.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ import pandas as pd
 from bench.harness.records import ResultRecord
 from reports import paper
 from reports.aggregate import setting_of
+from reports.readings import AS_STORED, Readings
 from reports.tables import Table, fmt_mean_std, fmt_num, fmt_setting
 
 #: where the last fifth of a budget starts
@@ -34,7 +35,7 @@ SETTING = ["suite", "task", "noise", "eps", "n_pairs", "label"]
 
 
 def curves_frame(records: Iterable[ResultRecord], acting: str = "profile",
-                 acting_of: Callable[[str, str], str] | None = None) -> pd.DataFrame:
+                 readings: Readings = AS_STORED) -> pd.DataFrame:
     """One row per curve point of every ``ok`` record that has a curve.
 
     Columns: the setting keys, ``seed``, ``unit`` (env_steps / iterations), ``done``,
@@ -46,9 +47,7 @@ def curves_frame(records: Iterable[ResultRecord], acting: str = "profile",
         points = (r.curve or {}).get("points") or []
         if r.status != "ok" or not points:
             continue
-        used = acting
-        if acting == "profile":
-            used = acting_of(r.profile, r.task) if acting_of else "deterministic"
+        used = readings.protocol(r, acting)
         for p in points:
             values = p.get(used) or []
             rows.append({"cell_id": r.cell_id, "suite": r.suite, "task": r.task,

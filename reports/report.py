@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +18,7 @@ from reports.atomic import write_text
 from reports.figures import FigureFile, draw_figures
 from reports.latex import PREAMBLE, escape, table_to_latex
 from reports.markdown import table_to_markdown
+from reports.readings import AS_STORED, Readings
 
 #: Output format -> main report file name.
 FILES = {"md": "report.md", "latex": "report.tex", "csv": "report.csv"}
@@ -54,19 +55,17 @@ class Report:
 
 
 def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
-                 stale: dict[str, str] | None = None, include_stale: bool = False,
-                 acting: str = "profile",
-                 acting_of: Callable[[str, str], str] | None = None,
-                 config_of: agg_mod.ConfigOf | None = None) -> Report:
+                 include_stale: bool = False, acting: str = "profile",
+                 readings: Readings = AS_STORED) -> Report:
     """Read ``results_dir``'s records and aggregate them (no files written).
 
-    ``stale`` maps the cell ids of stale records (see :mod:`bench.harness.definition`) to the
-    reason; they are left out of every table unless ``include_stale``.  ``acting`` picks the score
-    shown: ``deterministic`` (the record's score), ``stochastic`` (sampled actions on the
-    same episodes) or ``profile``: per record, ``acting_of(profile, task)``
-    (:func:`bench.harness.suites.report_acting`, passed by the ``bench`` commands; every
-    record deterministic when it is None).  ``config_of``: see
-    :func:`reports.aggregate.records_frame`.
+    The records ``readings`` names stale (:meth:`Readings.stale`) are left out of every
+    table unless ``include_stale``.  ``acting`` picks the score shown: ``deterministic`` (the
+    record's score), ``stochastic`` (sampled actions on the same episodes) or ``profile``: per
+    record, the protocol ``readings`` names for its profile and task (every record
+    deterministic under :data:`~reports.readings.AS_STORED`; the ``bench`` commands pass the
+    harness's views).  Configs are read as ``readings`` reads them (see
+    :func:`reports.aggregate.records_frame`).
 
     Raises :class:`bench.harness.records.RecordError` for a missing folder or a damaged record and
     :class:`ReportError` when there is nothing finished to report.
@@ -79,10 +78,9 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
     if acting not in agg_mod.ACTING:
         raise ReportError(f"unknown acting protocol {acting!r}; use one of "
                           f"{', '.join(agg_mod.ACTING)}")
-    cells = agg_mod.records_frame(records, acting=acting, acting_of=acting_of,
-                                  config_of=config_of)
+    cells = agg_mod.records_frame(records, acting=acting, readings=readings)
     notes = [_acting_note(cells, acting)]
-    stale = stale or {}
+    stale = readings.stale(results_dir)
     if stale:
         first_id, first = next(iter(stale.items()))
         verb = "kept, marked stale" if include_stale else "left out of every table"
@@ -108,7 +106,7 @@ def build_report(results_dir: Path, reps: int = 2000, seed: int = 0,
                           f"(`bench run --suite {first['suite']}`)")
     agg = agg_mod.aggregate(cells)
     suites = sorted(set(cells["suite"]))
-    curves = learning.curves_frame(records, acting=acting, acting_of=acting_of)
+    curves = learning.curves_frame(records, acting=acting, readings=readings)
     curves = curves[curves["cell_id"].isin(set(ok["cell_id"]))].reset_index(drop=True)
     return Report(curves=curves, results_dir=results_dir, cells=cells, agg=agg,
                   iqm=agg_mod.iqm_table(cells, reps=reps, seed=seed),
@@ -250,10 +248,8 @@ def report_formats(formats: Sequence[str] | str) -> list[str]:
 
 def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: bool = True,
                  out_dir: Path | None = None, reps: int = 2000, seed: int = 0,
-                 stale: dict[str, str] | None = None, include_stale: bool = False,
-                 acting: str = "profile",
-                 acting_of: Callable[[str, str], str] | None = None,
-                 config_of: agg_mod.ConfigOf | None = None) -> Path:
+                 include_stale: bool = False, acting: str = "profile",
+                 readings: Readings = AS_STORED) -> Path:
     """Write the report of ``results_dir`` and return the path of the main report file.
 
     Args:
@@ -264,15 +260,14 @@ def write_report(results_dir: Path, formats: Sequence[str] = ("md",), figures: b
         figures: draw the figures (``figures/<suite>_<kind>.png`` and ``.pdf``).
         out_dir: where to write (default ``results_dir/report``).
         reps, seed: bootstrap replications and seed of the IQM confidence intervals.
-        stale, include_stale, acting, acting_of, config_of: see :func:`build_report`.
+        include_stale, acting, readings: see :func:`build_report`.
 
     Every file is written through a temporary file and a rename.
     """
     names = report_formats(formats)
     results_dir = Path(results_dir)
-    report = build_report(results_dir, reps=reps, seed=seed, stale=stale,
-                          include_stale=include_stale, acting=acting,
-                          acting_of=acting_of, config_of=config_of)
+    report = build_report(results_dir, reps=reps, seed=seed, include_stale=include_stale,
+                          acting=acting, readings=readings)
     out_dir = Path(out_dir) if out_dir is not None else results_dir / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
     figs: dict[str, list[FigureFile]] = {}

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,8 +30,9 @@ from bench.core.errors import BenchError
 from bench.core.task_names import split_task_name, task_name
 from bench.harness.records import read_records
 from reports import paper
-from reports.aggregate import KEYS, ConfigOf, ok_cells, records_frame
+from reports.aggregate import KEYS, ok_cells, records_frame
 from reports.atomic import write_text
+from reports.readings import AS_STORED, Readings
 
 BEGIN = ("<!-- summary:begin (generated: bench summary results/published "
          "--update README.md; do not edit by hand) -->")
@@ -279,19 +279,12 @@ class Folder:
     agg: pd.DataFrame
 
 
-#: ``stale_of(folder)``: the cell ids of its stale records ({id: reason}), which the summary
-#: leaves out as every report does (the command line passes the harness's
-#: ``stale_in_folder``; reports do not import the harness)
-StaleOf = Callable[[Path], Mapping[str, str]]
-
-
-def read_folder(path: Path, stale_of: StaleOf | None = None,
-                config_of: ConfigOf | None = None) -> Folder:
+def read_folder(path: Path, readings: Readings = AS_STORED) -> Folder:
     """Read ``path``'s records (their digests checked) into a :class:`Folder`, without the
-    stale ones that ``stale_of`` names (``config_of``: see
+    ones ``readings`` names stale, as every report leaves them out (configs read as in
     :func:`reports.aggregate.records_frame`)."""
-    frame = records_frame(read_records(path), acting="deterministic", config_of=config_of)
-    stale = stale_of(Path(path)) if stale_of is not None else {}
+    frame = records_frame(read_records(path), acting="deterministic", readings=readings)
+    stale = readings.stale(Path(path))
     if stale:
         frame = frame[~frame["cell_id"].isin(list(stale))].reset_index(drop=True)
     agg = means(frame)
@@ -349,14 +342,12 @@ def table2_lines(table2: Folder | None, clean: Folder | None) -> list[str]:
     return lines
 
 
-def render(root: Path, base: Path | None = None, stale_of: StaleOf | None = None,
-           config_of: ConfigOf | None = None) -> str:
+def render(root: Path, base: Path | None = None, readings: Readings = AS_STORED) -> str:
     """The summary block (without its markers) for the published folders under ``root``;
     links are relative to ``base`` (default: the current folder), the README's folder;
-    ``stale_of`` names each folder's stale records, left out; ``config_of`` as in
-    :func:`read_folder`."""
+    ``readings`` as in :func:`read_folder`."""
     base = Path.cwd() if base is None else Path(base)
-    folders = {p.name: read_folder(p, stale_of, config_of) for p in published_folders(root)}
+    folders = {p.name: read_folder(p, readings) for p in published_folders(root)}
     lines = table2_lines(folders.get("table2-paper"), folders.get("table2-clean-paper"))
     if lines:
         lines.append("")
@@ -393,20 +384,18 @@ def block_of(text: str) -> str:
     return text[start + len(BEGIN):end].lstrip("\n")
 
 
-def run(results: Path, update: Path | None = None, stale_of: StaleOf | None = None,
-        config_of: ConfigOf | None = None) -> str:
+def run(results: Path, update: Path | None = None, readings: Readings = AS_STORED) -> str:
     """``bench summary``: the block for ``results`` (printed by the caller), or, with
     ``update``, that file's block replaced in place and a one-line note returned. Raises
     :class:`SummaryError` (one line, nothing written) for a bad folder or file."""
     results = Path(results)
     if update is None:
-        return render(results, stale_of=stale_of, config_of=config_of)
+        return render(results, readings=readings)
     update = Path(update)
     if not update.is_file():
         raise SummaryError(f"no file {update}; pass the README to update")
     old = update.read_text()
     block_of(old)  # the markers are checked before any record is read
-    new = splice(old, render(results, base=update.resolve().parent, stale_of=stale_of,
-                             config_of=config_of))
+    new = splice(old, render(results, base=update.resolve().parent, readings=readings))
     write_text(update, new)
     return f"{update}: summary {'unchanged' if new == old else 'updated'}\n"

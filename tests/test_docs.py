@@ -19,6 +19,7 @@ import pytest
 
 from bench import cli
 from reports import summary
+from reports.readings import Readings
 
 REPO = Path(__file__).resolve().parent.parent
 PUBLISHED = REPO / "results" / "published"
@@ -62,10 +63,9 @@ def _anchors(path: Path) -> set[str]:
 
 def test_readme_summary_is_the_generators_output():
     block = summary.block_of(README.read_text())
-    from bench.harness.definition import config_as_now, stale_in_folder
+    from bench.cli import harness_readings
 
-    assert block == summary.render(PUBLISHED, base=REPO, stale_of=stale_in_folder,
-                                   config_of=config_as_now), (
+    assert block == summary.render(PUBLISHED, base=REPO, readings=harness_readings()), (
         "README.md's results summary differs from the published records; run "
         "`bench summary results/published --update README.md`")
 
@@ -83,11 +83,11 @@ def test_every_headline_shows_its_reports_default_protocol():
     assert checked > 0
 
 
-def test_summary_leaves_out_the_records_stale_of_names():
+def test_summary_leaves_out_the_records_its_readings_name_stale():
     folder = PUBLISHED / "table2-paper"
     first = sorted((folder / "records").glob("*.json"))[0].stem
     every = summary.read_folder(folder)
-    fewer = summary.read_folder(folder, stale_of=lambda p: {first: "superseded"})
+    fewer = summary.read_folder(folder, Readings(stale_of=lambda p: {first: "superseded"}))
     assert fewer.cells == every.cells - 1
 
 
@@ -104,7 +104,7 @@ def test_a_record_written_before_a_config_field_came_in_is_the_same_experiment()
             if r.label == "GAIL(imitation)" and r.task == "Hopper-v4" and r.eps == 0.0]
     assert sorted(r.seed for r in recs) == [0, 1]
     assert {"rollout_mode_prob", "ppo_lr_horizon"} & (set(recs[0].config) ^ set(recs[1].config))
-    kept, _ = ok_cells(records_frame(recs, config_of=config_as_now))
+    kept, _ = ok_cells(records_frame(recs, readings=Readings(config_of=config_as_now)))
     assert sorted(kept["seed"]) == [0, 1]
     stored, notes = ok_cells(records_frame(recs))
     assert len(stored) == 1 and "another config" in notes[0]

@@ -17,6 +17,7 @@ from bench.harness.records import RecordError, ResultRecord, write_record
 from reports import aggregate, paper, tables, write_report
 from reports.cli import ReportOptions, resolve_results
 from reports.cli import main as cli_main
+from reports.readings import Readings
 from reports.report import ReportError, build_report
 
 REPS = 60  # bootstrap replications in tests (the default is 2000)
@@ -412,7 +413,7 @@ def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> Non
     from bench.harness.suites import report_acting
 
     assert set(build_report(tmp_path, reps=REPS).cells["acting"]) == {"deterministic"}
-    report = build_report(tmp_path, reps=REPS, acting_of=report_acting)
+    report = build_report(tmp_path, reps=REPS, readings=Readings(acting_of=report_acting))
     by_task = report.cells.set_index("task")
     assert by_task.loc["Hopper-v4", "score"] == pytest.approx(0.2)
     assert by_task.loc["Hopper-v4", "acting"] == "stochastic"
@@ -422,7 +423,8 @@ def test_each_profile_is_reported_under_its_own_acting_protocol(tmp_path) -> Non
     assert "paper profile, Hopper-v4: stochastic acting" in report.notes[0]
     assert "quick profile, Ant-v4: deterministic acting" in report.notes[0]
     for acting, want in (("deterministic", 0.9), ("stochastic", 0.2)):
-        cells = build_report(tmp_path, reps=REPS, acting=acting, acting_of=report_acting).cells
+        cells = build_report(tmp_path, reps=REPS, acting=acting,
+                             readings=Readings(acting_of=report_acting)).cells
         assert cells["score"].tolist() == pytest.approx([want] * 3)
 
 
@@ -438,6 +440,27 @@ def test_bench_report_passes_the_profiles_defaults(tmp_path) -> None:
     text = (tmp_path / "report" / "report.md").read_text()
     assert "paper profile, Hopper-v4: stochastic acting" in text
     assert "0.200" in text
+
+
+def test_readings_read_records_as_stored_unless_the_harness_says_otherwise(tmp_path) -> None:
+    """Without views every record is fresh, deterministic and its stored config; the
+    harness's views (``bench.cli.harness_readings``) name the stale record, the profile's
+    protocol and the config with today's added fields."""
+    from bench.cli import harness_readings
+    from reports.readings import AS_STORED
+
+    rec = dataclasses.replace(
+        make_record(suite="fig2", label="BCND", method="bcnd", task="Hopper-v4", seed=0,
+                    score=0.9), profile="paper")
+    write_record(rec, tmp_path / "records")
+    assert AS_STORED.stale(tmp_path) == {}
+    assert AS_STORED.protocol(rec, "profile") == "deterministic"
+    assert AS_STORED.protocol(rec, "stochastic") == "stochastic"
+    assert AS_STORED.config(rec) == rec.config
+    views = harness_readings()
+    assert views.protocol(rec, "profile") == "stochastic"
+    assert views.protocol(rec, "deterministic") == "deterministic"
+    assert list(views.stale(tmp_path)) == [rec.cell_id]  # a hand-made record has no definition
 
 
 def test_figure_panels_pivot_the_main_table(fig2_dir) -> None:

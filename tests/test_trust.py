@@ -94,12 +94,13 @@ def test_changed_profile_or_default_makes_records_stale(tmp_path, smoke_profile,
         k: r.created for k, r in first.items()}  # the refusal wrote nothing
 
     from bench.harness.definition import stale_in_folder
+    from reports.readings import Readings
     from reports.report import ReportError, build_report
 
     assert len(stale_in_folder(tmp_path)) == 3
     with pytest.raises(ReportError, match="every record .* is stale"):
-        build_report(tmp_path, reps=50, stale=stale_in_folder(tmp_path))
-    marked = build_report(tmp_path, reps=50, stale=stale_in_folder(tmp_path),
+        build_report(tmp_path, reps=50, readings=Readings(stale_of=stale_in_folder))
+    marked = build_report(tmp_path, reps=50, readings=Readings(stale_of=stale_in_folder),
                           include_stale=True)
     assert all(label.endswith("[stale]") for label in marked.cells["label"])
 
