@@ -85,6 +85,33 @@ def test_the_learner_ceiling_rows_are_sanitys_on_table1s_third_task(unregister):
         assert make_method(cell, paper).config == sanity[cell.label], cell.label
 
 
+def test_the_learner_swap_rows_are_table1s_but_for_the_learner(unregister):
+    """Each row's config is its Table 1 row's (data, discriminator, classifier, budget) except
+    the fields of the learner, which are the PPO(env reward) row's: the swap changes the
+    learner and nothing else."""
+    from bench.harness.cells import make_method
+    from bench.harness.suites import PROFILES, SUITES
+
+    suite = load_suite_file(REPO / "examples" / "learner-swap.toml")
+    unregister.append(suite.name)
+    paper = PROFILES.spec("paper")
+    table1 = {(c.label, c.task): (c, make_method(c, paper).config.to_dict())
+              for c in SUITES.spec("table1").cells(paper)}
+    ppo = {c.task: make_method(c, paper).config.to_dict()
+           for c in SUITES.spec("sanity").cells(paper) if c.label == "PPO(env reward)"}
+    ppo["Ant-v4"] = ppo["Hopper-v4"]  # the env-reward config holds no task field
+    assert ppo["Hopper-v4"] == ppo["HalfCheetah-v4"]
+    cells = suite.cells(paper)
+    assert {c.label for c in cells} == {"IC-GAIL(PPO)", "2IWIL(PPO)"}
+    assert {c.task for c in cells} == {"Hopper-v4", "HalfCheetah-v4", "Ant-v4"}
+    for cell in cells:
+        row, want = table1[(cell.label.removesuffix("(PPO)"), cell.task)]
+        assert (cell.noise, cell.eps, cell.n_pairs) == (row.noise, row.eps, row.n_pairs)
+        want = {k: ppo[cell.task].get(k, v) for k, v in want.items()}
+        assert want["rl_algo"] == "ppo"
+        assert make_method(cell, paper).config.to_dict() == want, cell.label
+
+
 def test_the_rollout_split_rows_are_table1s_rows_but_for_the_split(unregister):
     from bench.harness.cells import make_method
     from bench.harness.suites import PROFILES, SUITES
