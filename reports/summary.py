@@ -160,6 +160,10 @@ HEADLINES: dict[str, Headline] = {
     "table1-paper": Headline(
         "pooled data, sampled, BCND and the best interaction method", "sampled",
         (Pick("BCND", _POOLED),), "docs/results/table1.md", kind="best"),
+    "learner-swap-paper": Headline(
+        "pooled data, sampled, Table 1's rows with DRIL's PPO for their TRPO: IC-GAIL(PPO) → "
+        "2IWIL(PPO)", "sampled", (Pick("IC-GAIL(PPO)", _POOLED), Pick("2IWIL(PPO)", _POOLED)),
+        "docs/results/table1.md"),
     "table1-quick": Headline(
         "pooled data, mean action, BCND and the best interaction method", "mean action",
         (Pick("BCND", _POOLED),), "docs/results/table1.md", kind="best"),
