@@ -44,7 +44,9 @@ Budget on Hopper: the reference runs DRIL for 20M env steps; our ``paper`` profi
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -57,6 +59,7 @@ from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
 from bench.harness.methods import FitResult, MethodInput, register_method
+from bench.harness.stages import stage
 
 ENSEMBLE_EPOCHS_PAPER = 100
 WARM_START_EPOCHS_PAPER = 100
@@ -112,6 +115,17 @@ def fit_bootstrap_ensemble(obs: np.ndarray, acts: np.ndarray, action_space: gym.
     trainer = BCND(bc_cfg, action_space=action_space)
     return trainer.fit_many([(obs[i], acts[i]) for i in samples],
                             seeds=[seed * 1000 + k for k in range(cfg.n_members)])
+
+
+def save_members(members: list[EnsemblePolicy], folder: Path) -> None:
+    """Write a fitted ensemble into ``folder`` (one file per member)."""
+    for k, member in enumerate(members):
+        member.save(folder / f"member{k}.pt")
+
+
+def load_members(folder: Path, n_members: int) -> list[EnsemblePolicy]:
+    """The ensemble :func:`save_members` wrote."""
+    return [EnsemblePolicy.load(folder / f"member{k}.pt") for k in range(n_members)]
 
 
 class DisagreementCost:
@@ -242,6 +256,22 @@ class BCRegularizedPPO(PPO):
         self.reset_bc_optimizer()
         return loss
 
+    def save_bc_state(self, folder: Path) -> None:
+        """Write the policy and the BC steps' state into ``folder`` (after the warm start)."""
+        torch.save(self.policy.state_dict(), folder / "policy.pt")
+        (folder / "bc_state.json").write_text(json.dumps(
+            {"bc_rng": self._bc_rng.bit_generator.state, "bc_grad_steps": self.bc_grad_steps}))
+
+    def restore_bc_state(self, folder: Path) -> None:
+        """Put the policy and the BC steps where :meth:`save_bc_state` found them, with the
+        fresh BC optimiser the warm start ends with (call after :meth:`setup_bc`)."""
+        self.policy.load_state_dict(torch.load(folder / "policy.pt", weights_only=True))
+        state = json.loads((folder / "bc_state.json").read_text())
+        self._bc_rng.bit_generator.state = state["bc_rng"]
+        self.bc_grad_steps = int(state["bc_grad_steps"])
+        self.policy.set_training_mode(True)
+        self.reset_bc_optimizer()
+
     def train(self) -> None:
         """PPO's update with the BC steps interleaved after each minibatch step."""
         opt = self.policy.optimizer
@@ -279,12 +309,19 @@ class DRIL(InteractionMethod):
     pretrain_seconds: ClassVar[float] = 2_150.0
 
     def fit(self, data: MethodInput) -> FitResult:
-        """Ensemble, threshold, warm start, then PPO + BC within the env-step budget."""
+        """Ensemble, threshold, warm start, then PPO + BC within the env-step budget.
+
+        The ensemble and the warm-started policy are stages (:mod:`bench.harness.stages`): a
+        cell stopped during RL resumes there.  RL itself restarts from the warm start.
+        """
         cfg = self.config
         obs = np.asarray(data.observations, np.float32)
         acts = np.asarray(data.actions)
         torch.manual_seed(data.seed)
-        members = fit_bootstrap_ensemble(obs, acts, data.action_space, cfg, data.seed)
+        members = stage(
+            "ensemble", lambda: fit_bootstrap_ensemble(obs, acts, data.action_space, cfg,
+                                                       data.seed),
+            save=save_members, restore=lambda folder: load_members(folder, cfg.n_members))
         reward = clipped_reward(members, obs, acts, data.action_space, cfg.quantile)
         warm: dict[str, Any] = {}
 
@@ -296,8 +333,18 @@ class DRIL(InteractionMethod):
                 # warm-started policy is not shifted by the first rollouts' statistics
                 rms = env.obs_rms
                 rms.mean, rms.var, rms.count = obs.mean(0), obs.var(0), float(len(obs))
-            warm["loss"] = ppo.warm_start(cfg.warm_start_epochs)
-            warm["steps"] = ppo.bc_grad_steps
+
+            def restore(folder: Path) -> dict[str, Any]:
+                ppo.restore_bc_state(folder)
+                return json.loads((folder / "warm.json").read_text())
+
+            def save(out: dict[str, Any], folder: Path) -> None:
+                ppo.save_bc_state(folder)
+                (folder / "warm.json").write_text(json.dumps(out))
+
+            warm.update(stage("warm_start", lambda: {
+                "loss": ppo.warm_start(cfg.warm_start_epochs), "steps": ppo.bc_grad_steps},
+                save=save, restore=restore))
             return {}
 
         def bc_steps(ppo: BCRegularizedPPO) -> tuple[int, dict[str, Any]]:

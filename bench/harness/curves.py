@@ -116,6 +116,12 @@ def due(done: int, total: int, fit_index: int = 0) -> bool:
     return rec is not None and rec.due(done, total, fit_index)
 
 
+def points_recorded() -> int:
+    """Points the active recorder has scored so far, over all its fits (0 when not recording)."""
+    rec = _ACTIVE.get()
+    return 0 if rec is None else sum(len(c) for c in rec.curves)
+
+
 def checkpoint(make_policy: Callable[[], Any], done: int, total: int, *, fit_index: int = 0,
                unit: str = "env_steps", final: bool = False) -> None:
     """Report progress ``done`` of ``total`` (env steps, iterations); the recorder scores the

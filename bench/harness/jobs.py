@@ -12,6 +12,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,7 @@ from bench.harness.curves import CurveRecorder, recording
 from bench.harness.definition import cell_definition, definition_sha
 from bench.harness.methods import Info, Method, MethodInput, get_method, import_plugins
 from bench.harness.records import ResultRecord
+from bench.harness.stages import StageStore, cell_folder, storable_commit, storing
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile, eps_text
 
 
@@ -43,6 +45,7 @@ class Job:
     cells: tuple[Cell, ...]
     git_commit: str = ""
     plugins: tuple[str, ...] = ()  # modules registering the methods (file suites' plugins)
+    stages_root: str = ""  # where a one-cell job keeps its fit's stages ('' : nowhere)
 
 
 def rebuild_method(record: ResultRecord) -> Method:
@@ -160,16 +163,20 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             inputs.append(given)
     except Exception as exc:  # noqa: BLE001
         return [_failed(c, job, m, exc) for c, m in zip(cells, methods)]
+    store = _stage_store(job, definitions)
     start = time.perf_counter()
     recorder = CurveRecorder(get_task(cells[0].task), episodes=min(
         profile.curve_episodes, profile.eval_episodes), n_fits=len(cells))
     try:
-        with recording(recorder):
+        with recording(recorder), storing(store):
             fits = trainer.fit_many(inputs) if len(inputs) > 1 else [trainer.fit(inputs[0])]
     except Exception as exc:  # noqa: BLE001
         return [_failed(c, job, m, exc, _demonstrator(d))
                 for c, m, d in zip(cells, methods, loaded)]
-    fit_wall = (time.perf_counter() - start - recorder.wall_s) / len(cells)
+    restored = store.restored if store is not None else []
+    # a resumed fit's cost is the whole fit's: the restored stages' wall time is added back
+    fit_wall = ((time.perf_counter() - start - recorder.wall_s) / len(cells)
+                + sum(s["wall_s"] for s in restored))
     curve_wall = recorder.wall_s / len(cells)
     records = []
     for index, (cell, method, data, fit, definition) in enumerate(
@@ -202,11 +209,20 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
                          "env_steps": int(fit.env_steps), "grad_steps": int(fit.grad_steps),
                          "eval_env_steps": ev.env_steps + sto.env_steps,
                          "batched_fits": len(cells),
-                         "eval_steps_per_s": round((ev.env_steps + sto.env_steps) / eval_wall, 1)
-                         }))
+                         "eval_steps_per_s": round((ev.env_steps + sto.env_steps) / eval_wall, 1),
+                         **({"restored_stages": restored} if restored else {})}))
         except Exception as exc:  # noqa: BLE001
             records.append(_failed(cell, job, method, exc, _demonstrator(data)))
     return records
+
+
+def _stage_store(job: Job, definitions: list[dict[str, Any]]) -> StageStore | None:
+    """The store of a one-cell job's stages (:mod:`bench.harness.stages`), or None: cells fitted
+    together, no folder given, or code without a clean commit."""
+    if len(job.cells) != 1 or not job.stages_root or not storable_commit(job.git_commit):
+        return None
+    folder = cell_folder(job.cells[0].cell_id, definition_sha(definitions[0]))
+    return StageStore(Path(job.stages_root) / folder, job.git_commit)
 
 
 def needed_datasets(cells: list[Cell]) -> dict[str, tuple[DatasetSpec, str]]:

@@ -43,7 +43,8 @@ class ResultRecord:
         given: the information the harness handed to the method (e.g. ["pairs"]).
         returns, normalized: per evaluation episode.
         compute: {"wall_s", "fit_wall_s", "eval_wall_s", "env_steps", "grad_steps",
-            "eval_env_steps", "batched_fits"}.
+            "eval_env_steps", "batched_fits"}, and "restored_stages" for a fit resumed from
+            saved stages (:mod:`bench.harness.stages`; their time is in ``fit_wall_s``).
         fit_info: what the method reported about its fit (per-iteration loss and weight
             statistics for BCND, classifier risk, thresholds, ...).
         definition: what defines the experiment behind the number (resolved config, the

@@ -2,11 +2,12 @@
 
 Resume is by construction: a cell's record is ``records/<cell_id>.json``, written atomically
 when the cell ends, so a rerun after Ctrl-C or ``kill -9`` finds exactly the finished cells
-and recomputes only the others (failed cells are retried).  A finished record counts only
-while it is the same experiment as the cell today (:mod:`bench.harness.definition`): a record made
-under another config, budget, dataset or evaluation protocol is *stale*, and the run refuses
-to mix it in unless ``--rerun-stale`` replaces it.  One run holds a folder at a time
-(:mod:`bench.harness.locks`).
+and recomputes only the others (failed cells are retried); a cell stopped part-way through a
+fit that keeps stages (:mod:`bench.harness.stages`) resumes from its last saved stage.  A
+finished record counts only while it is the same experiment as the cell today
+(:mod:`bench.harness.definition`): a record made under another config, budget, dataset or
+evaluation protocol is *stale*, and the run refuses to mix it in unless ``--rerun-stale``
+replaces it.  One run holds a folder at a time (:mod:`bench.harness.locks`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import re
 import sys
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from bench.core.atomic import sweep_temp_files
@@ -39,6 +40,8 @@ from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
 from bench.harness.methods import IMPORTED_PLUGINS, Info, load_methods
 from bench.harness.records import ResultRecord, read_record, write_record
+from bench.harness.stages import STAGES_DIR
+from bench.harness.stages import discard as discard_stages
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile, eps_slug
 
 FILTER_KEYS = ("method", "label", "task", "expert", "noise", "eps", "n_pairs", "seed")
@@ -425,7 +428,9 @@ def _run_pending(options: RunOptions, profile: Profile, pending: list[Cell],
     t0 = time.time()
     built = ensure_datasets(pending)
     print(f"datasets ready: {len(built)} ({time.time() - t0:.0f} s)", flush=True)
-    jobs = group_jobs(pending)
+    # one-cell jobs keep their fit's stages here, so a stopped run resumes mid-fit
+    stages_root = str(records_dir.parent / STAGES_DIR)
+    jobs = [replace(job, stages_root=stages_root) for job in group_jobs(pending)]
     if options.executor == "ray":
         from bench.harness.executors import RayExecutor
 
@@ -440,6 +445,7 @@ def _run_pending(options: RunOptions, profile: Profile, pending: list[Cell],
         for records in executor.run(jobs):
             for rec in records:
                 write_record(rec, records_dir)
+                discard_stages(stages_root, rec.cell_id)
                 if rec.status == "failed":
                     failures.append(rec)
                 bar.set_postfix_str(f"{rec.label} {rec.task} eps={rec.eps}: "

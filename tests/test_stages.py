@@ -1,0 +1,187 @@
+"""A fit's stages on disk: what is saved, when it is reused, and that a fit resumed from its
+stages (DRIL: the ensemble, then the warm start) ends exactly where an uninterrupted one does,
+alone and through the runner."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from bench.data.tasks import get_task
+from bench.harness import curves, runner, stages
+from bench.harness.access import method_input
+from bench.harness.methods import get_method, load_methods
+from bench.harness.records import read_records
+from bench.harness.suites import PROFILES, SUITES, Suite, Variant
+
+COMMIT = "0" * 40
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    torch.set_num_threads(1)
+
+
+def _count_runs(store, name="phase", value=7):
+    runs = []
+
+    def run():
+        runs.append(1)
+        return value
+
+    out = store.stage(name, run, lambda v, folder: (folder / "v.json").write_text(str(v)),
+                      lambda folder: int((folder / "v.json").read_text()))
+    return out, len(runs)
+
+
+def test_a_stage_runs_once_and_is_restored_by_a_later_store(tmp_path):
+    assert _count_runs(stages.StageStore(tmp_path / "cell", COMMIT)) == (7, 1)
+    later = stages.StageStore(tmp_path / "cell", COMMIT)
+    assert _count_runs(later) == (7, 0)
+    (entry,) = later.restored
+    assert entry["stage"] == "phase" and entry["wall_s"] >= 0
+    assert set(entry) == {"stage", "wall_s", "created", "machine"}
+    assert sorted(p.name for p in (tmp_path / "cell").iterdir()) == ["phase"]  # no temp folder
+
+
+def test_another_commits_stage_is_run_again_and_replaced(tmp_path):
+    _count_runs(stages.StageStore(tmp_path / "cell", COMMIT), value=1)
+    other = stages.StageStore(tmp_path / "cell", "1" * 40)
+    assert _count_runs(other, value=2) == (2, 1) and other.restored == []
+    assert _count_runs(stages.StageStore(tmp_path / "cell", "1" * 40)) == (2, 0)
+
+
+def test_code_without_a_clean_commit_stores_nothing(tmp_path):
+    assert not stages.storable_commit("") and not stages.storable_commit(COMMIT + "-dirty")
+    with pytest.raises(ValueError, match="clean git commit"):
+        stages.StageStore(tmp_path, COMMIT + "-dirty")
+    # outside a store a stage simply runs
+    assert stages.stage("x", lambda: 3, save=None, restore=None) == 3
+
+
+def test_a_failed_save_costs_the_resume_not_the_fit(tmp_path):
+    store = stages.StageStore(tmp_path / "cell", COMMIT)
+
+    def save(value, folder):
+        (folder / "part").write_text("half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.warns(UserWarning, match="could not save stage 'phase'"):
+        assert store.stage("phase", lambda: 5, save, lambda folder: 0) == 5
+    assert list((tmp_path / "cell").iterdir()) == []  # nothing half-written
+    assert store.saved("phase") is None
+
+
+def test_a_stage_may_not_score_curve_points(tmp_path):
+    store = stages.StageStore(tmp_path / "cell", COMMIT)
+    rec = curves.CurveRecorder(get_task("CartPole-v1"), episodes=1)
+    rec.score = lambda make, done, total, **kw: rec.curves[0].append({"done": done})
+
+    def run():
+        curves.checkpoint(lambda: None, 10, 10, final=True)
+        return 1
+
+    with curves.recording(rec), pytest.raises(RuntimeError, match="learning-curve points"):
+        store.stage("phase", run, lambda v, f: None, lambda f: 1)
+
+
+def test_discard_removes_one_cells_stages_under_every_definition(tmp_path):
+    for folder in ("cellA-aaaa", "cellA-bbbb", "cellB-aaaa"):
+        (tmp_path / folder / "s").mkdir(parents=True)
+    stages.discard(tmp_path, "cellA")
+    assert [p.name for p in tmp_path.iterdir()] == ["cellB-aaaa"]
+    stages.discard(tmp_path, "cellB")
+    assert not tmp_path.exists()  # the last cell's stages gone, the folder with them
+
+
+# --------------------------------------------------------------------------------------------
+# DRIL: resumed fits are the uninterrupted fit, bit for bit
+
+
+def _dril(hopper_ds):
+    cls = get_method("dril")
+    cfg = cls.configure(PROFILES.spec("smoke"), {"env_steps": 512, "n_envs": 2,
+                                                  "ppo_n_steps": 128, "ppo_batch_size": 64,
+                                                  "ensemble_epochs": 2, "warm_start_epochs": 2})
+    method = cls(cfg)
+    return method, method_input(hopper_ds, method.needs, seed=3, env_step_budget=512)
+
+
+def _params(fit):
+    return torch.nn.utils.parameters_to_vector(fit.policy.policy.parameters()).detach()
+
+
+def test_dril_resumed_from_either_stage_fits_exactly_as_uninterrupted(hopper_ds, tmp_path):
+    method, data = _dril(hopper_ds)
+    plain = method.fit(data)
+    folder = tmp_path / "cell"
+    fits, restored = [], []
+    for drop in (None, None, "warm_start"):  # first run saves; then both; then the ensemble
+        if drop:
+            shutil.rmtree(folder / drop)
+        store = stages.StageStore(folder, COMMIT)
+        with stages.storing(store):
+            fits.append(method.fit(data))
+        restored.append([s["stage"] for s in store.restored])
+    assert restored == [[], ["ensemble", "warm_start"], ["ensemble"]]
+    obs = np.asarray(hopper_ds.observations[:64], np.float32)
+    for fit in fits:
+        torch.testing.assert_close(_params(fit), _params(plain), rtol=0, atol=0)
+        assert fit.info == plain.info
+        for deterministic in (True, False):
+            np.testing.assert_array_equal(
+                fit.policy.act(obs, deterministic, np.random.default_rng(0)),
+                plain.policy.act(obs, deterministic, np.random.default_rng(0)))
+
+
+def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, monkeypatch):
+    """Stopped in RL (as by a session's end), the rerun restores both stages, writes the record
+    an uninterrupted run writes (same returns and curve), names the restored stages with
+    their time, and removes the cell's stages."""
+    from baselines.dril import BCRegularizedPPO
+
+    if not (get_task("Hopper-v4").expert_dir / "card.json").exists():
+        pytest.skip("the Hopper-v4 expert card is not there yet (bench experts train)")
+    load_methods()
+    monkeypatch.setattr(runner, "git_commit", lambda: COMMIT)
+    overrides = (("env_steps", 512), ("n_envs", 2), ("ppo_n_steps", 128),
+                 ("ppo_batch_size", 64), ("ensemble_epochs", 2), ("warm_start_epochs", 2))
+    suite = Suite("test-stages", "DRIL, stopped and resumed",
+                  (Variant("dril", "DRIL", overrides),), ("Hopper-v4",), eps=(0.3,),
+                  n_pairs=(300,), default_profile="smoke")
+    SUITES.register(suite.name, suite)
+    learn = BCRegularizedPPO.learn
+
+    def stopped(self, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    def options(results):
+        return runner.RunOptions(suite=suite.name, profile=None, executor="local", jobs=1,
+                                 ray_address=None, filter=None, results=str(results),
+                                 dry_run=False)
+
+    try:
+        monkeypatch.setattr(BCRegularizedPPO, "learn", stopped)
+        with pytest.raises(KeyboardInterrupt):
+            runner.main(options(tmp_path / "resumed"))
+        saved = list((tmp_path / "resumed" / stages.STAGES_DIR).iterdir())
+        assert [sorted(p.name for p in f.iterdir()) for f in saved] == [["ensemble",
+                                                                          "warm_start"]]
+        assert not list((tmp_path / "resumed" / "records").glob("*.json"))
+        monkeypatch.setattr(BCRegularizedPPO, "learn", learn)
+        runner.main(options(tmp_path / "resumed"))
+        runner.main(options(tmp_path / "whole"))
+    finally:
+        SUITES.unregister(suite.name)
+    (resumed,), (whole,) = read_records(tmp_path / "resumed"), read_records(tmp_path / "whole")
+    assert resumed.status == whole.status == "ok"
+    assert resumed.returns == whole.returns and resumed.curve == whole.curve
+    assert resumed.stochastic["returns"] == whole.stochastic["returns"]
+    names = [s["stage"] for s in resumed.compute["restored_stages"]]
+    assert names == ["ensemble", "warm_start"] and "restored_stages" not in whole.compute
+    assert resumed.compute["fit_wall_s"] >= sum(
+        s["wall_s"] for s in resumed.compute["restored_stages"])
+    assert not (tmp_path / "resumed" / stages.STAGES_DIR).exists()
