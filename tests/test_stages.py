@@ -4,6 +4,7 @@ alone and through the runner."""
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -54,6 +55,17 @@ def test_another_commits_stage_is_run_again_and_replaced(tmp_path):
     assert _count_runs(stages.StageStore(tmp_path / "cell", "1" * 40)) == (2, 0)
 
 
+def test_a_stage_from_another_machine_or_packages_is_run_again(tmp_path, monkeypatch):
+    _count_runs(stages.StageStore(tmp_path / "cell", COMMIT))
+    mine = stages.machine()
+    monkeypatch.setattr(stages, "machine", lambda: {**mine, "cpu": "another CPU"})
+    assert _count_runs(stages.StageStore(tmp_path / "cell", COMMIT)) == (7, 1)
+    monkeypatch.setattr(stages, "machine", lambda: mine)
+    versions = stages.package_versions()
+    monkeypatch.setattr(stages, "package_versions", lambda: {**versions, "torch": "0.0"})
+    assert _count_runs(stages.StageStore(tmp_path / "cell", COMMIT)) == (7, 1)
+
+
 def test_code_without_a_clean_commit_stores_nothing(tmp_path):
     assert not stages.storable_commit("") and not stages.storable_commit(COMMIT + "-dirty")
     with pytest.raises(ValueError, match="clean git commit"):
@@ -62,12 +74,14 @@ def test_code_without_a_clean_commit_stores_nothing(tmp_path):
     assert stages.stage("x", lambda: 3, save=None, restore=None) == 3
 
 
-def test_a_failed_save_costs_the_resume_not_the_fit(tmp_path):
+@pytest.mark.parametrize("error", [OSError(28, "No space left on device"),
+                                   RuntimeError("PytorchStreamWriter failed writing file")])
+def test_a_failed_save_costs_the_resume_not_the_fit(tmp_path, error):
     store = stages.StageStore(tmp_path / "cell", COMMIT)
 
     def save(value, folder):
         (folder / "part").write_text("half")
-        raise OSError(28, "No space left on device")
+        raise error
 
     with pytest.warns(UserWarning, match="could not save stage 'phase'"):
         assert store.stage("phase", lambda: 5, save, lambda folder: 0) == 5
@@ -86,6 +100,29 @@ def test_a_stage_may_not_score_curve_points(tmp_path):
 
     with curves.recording(rec), pytest.raises(RuntimeError, match="learning-curve points"):
         store.stage("phase", run, lambda v, f: None, lambda f: 1)
+
+
+def test_the_harness_stores_only_one_cell_jobs_of_clean_committed_built_in_code(tmp_path):
+    from bench.harness.jobs import Job, _stage_store
+    from bench.harness.suites import Cell
+
+    cells = [Cell(suite="s", profile="smoke", method="dril", label="DRIL", overrides=(),
+                  task="Hopper-v4", noise="uniform", eps=0.3, n_pairs=300, seed=seed)
+             for seed in (0, 1)]
+    cls = get_method("dril")
+    dril = cls(cls.Config())
+    definition = [{"a": 1}]
+    one = Job((cells[0],), COMMIT, stages_root=str(tmp_path))
+    store = _stage_store(one, definition, dril)
+    assert store.root.parent == tmp_path and store.root.name.startswith(cells[0].cell_id)
+    assert _stage_store(one, [{"a": 2}], dril).root != store.root  # another definition
+    assert _stage_store(Job((cells[0],), COMMIT + "-dirty", stages_root=str(tmp_path)),
+                        definition, dril) is None
+    assert _stage_store(Job((cells[0],), COMMIT), definition, dril) is None  # no folder
+    assert _stage_store(Job(tuple(cells), COMMIT, stages_root=str(tmp_path)),
+                        definition * 2, dril) is None  # cells fitted together
+    plugin = type("PluginDRIL", (cls,), {"__module__": "my_methods"})
+    assert _stage_store(one, definition, plugin(cls.Config())) is None  # not the commit's code
 
 
 def test_discard_removes_one_cells_stages_under_every_definition(tmp_path):
@@ -170,6 +207,10 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
         saved = list((tmp_path / "resumed" / stages.STAGES_DIR).iterdir())
         assert [sorted(p.name for p in f.iterdir()) for f in saved] == [["ensemble",
                                                                           "warm_start"]]
+        # a saved stage's time counts in the resumed record's fit time
+        meta_file = saved[0] / "ensemble" / stages.META
+        meta = json.loads(meta_file.read_text())
+        meta_file.write_text(json.dumps({**meta, "wall_s": 1e6}))
         assert not list((tmp_path / "resumed" / "records").glob("*.json"))
         monkeypatch.setattr(BCRegularizedPPO, "learn", learn)
         runner.main(options(tmp_path / "resumed"))
@@ -179,9 +220,10 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
     (resumed,), (whole,) = read_records(tmp_path / "resumed"), read_records(tmp_path / "whole")
     assert resumed.status == whole.status == "ok"
     assert resumed.returns == whole.returns and resumed.curve == whole.curve
-    assert resumed.stochastic["returns"] == whole.stochastic["returns"]
+    assert resumed.stochastic == whole.stochastic and resumed.fit_info == whole.fit_info
+    for key in ("env_steps", "grad_steps", "eval_env_steps"):
+        assert resumed.compute[key] == whole.compute[key], key
     names = [s["stage"] for s in resumed.compute["restored_stages"]]
     assert names == ["ensemble", "warm_start"] and "restored_stages" not in whole.compute
-    assert resumed.compute["fit_wall_s"] >= sum(
-        s["wall_s"] for s in resumed.compute["restored_stages"])
+    assert 1e6 <= resumed.compute["fit_wall_s"] < 1e6 + 1e5
     assert not (tmp_path / "resumed" / stages.STAGES_DIR).exists()

@@ -163,7 +163,7 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
             inputs.append(given)
     except Exception as exc:  # noqa: BLE001
         return [_failed(c, job, m, exc) for c, m in zip(cells, methods)]
-    store = _stage_store(job, definitions)
+    store = _stage_store(job, definitions, trainer)
     start = time.perf_counter()
     recorder = CurveRecorder(get_task(cells[0].task), episodes=min(
         profile.curve_episodes, profile.eval_episodes), n_fits=len(cells))
@@ -216,10 +216,17 @@ def run_job(job: Job, datasets: dict[str, NoisyDataset] | None = None,
     return records
 
 
-def _stage_store(job: Job, definitions: list[dict[str, Any]]) -> StageStore | None:
+#: the packages whose code a commit of this repository names (a plugin's is not among them)
+COMMITTED_PACKAGES = ("baselines", "bcnd", "bench")
+
+
+def _stage_store(job: Job, definitions: list[dict[str, Any]], method: Method
+                 ) -> StageStore | None:
     """The store of a one-cell job's stages (:mod:`bench.harness.stages`), or None: cells fitted
-    together, no folder given, or code without a clean commit."""
-    if len(job.cells) != 1 or not job.stages_root or not storable_commit(job.git_commit):
+    together, no folder given, code without a clean commit, or a method from a plugin or
+    another package (its code is not the commit's)."""
+    if (len(job.cells) != 1 or not job.stages_root or not storable_commit(job.git_commit)
+            or type(method).__module__.split(".")[0] not in COMMITTED_PACKAGES):
         return None
     folder = cell_folder(job.cells[0].cell_id, definition_sha(definitions[0]))
     return StageStore(Path(job.stages_root) / folder, job.git_commit)

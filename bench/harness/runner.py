@@ -325,6 +325,12 @@ def _check_results_dir(path: Path) -> Path:
     return path / "records"
 
 
+def stages_folder(records_dir: Path) -> Path:
+    """Where the cells of a results folder keep their fits' stages (absolute: worker processes
+    may start elsewhere)."""
+    return records_dir.resolve().parent / STAGES_DIR
+
+
 def stored_records(records_dir: Path) -> dict[str, ResultRecord]:
     """{cell id: record} of a records folder; a damaged record is an error naming the file."""
     out = {}
@@ -401,6 +407,8 @@ def run(options: RunOptions) -> RunPlan:
         sweep_temp_files(records_dir, older_than_s=0)  # only this run writes here now
         progress = split_done(cells, profile, stored_records(records_dir))
         done, pending, stale = progress.done, progress.pending, progress.stale
+        for cell in done:  # stages a run stopped between a record and its clean-up left
+            discard_stages(stages_folder(records_dir), cell.cell_id)
         if stale and not options.rerun_stale:
             first = next(iter(stale.values()))
             raise StaleRecordsError(
@@ -428,9 +436,12 @@ def _run_pending(options: RunOptions, profile: Profile, pending: list[Cell],
     t0 = time.time()
     built = ensure_datasets(pending)
     print(f"datasets ready: {len(built)} ({time.time() - t0:.0f} s)", flush=True)
-    # one-cell jobs keep their fit's stages here, so a stopped run resumes mid-fit
-    stages_root = str(records_dir.parent / STAGES_DIR)
-    jobs = [replace(job, stages_root=stages_root) for job in group_jobs(pending)]
+    # one-cell jobs keep their fit's stages here, so a stopped run resumes mid-fit; not under
+    # Ray, whose workers may sit on other machines' disks
+    stages_root = stages_folder(records_dir)
+    jobs = group_jobs(pending)
+    if options.executor == "local":
+        jobs = [replace(job, stages_root=str(stages_root)) for job in jobs]
     if options.executor == "ray":
         from bench.harness.executors import RayExecutor
 

@@ -11,8 +11,13 @@ just runs the phase.
 What keeps a resumed record equal to an uninterrupted one:
 
 * a stage is reused only by the same cell under the same definition (its folder is named by the
-  cell and the definition's digest) and by the same code: the clean git commit that saved it.
-  A checkout with uncommitted changes, or none, stores nothing, since its code has no name;
+  cell and the definition's digest), by the same code (the clean git commit that saved it; a
+  checkout with uncommitted changes, or none, stores nothing, since its code has no name; the
+  harness stores nothing for methods from plugins or other packages, whose code the commit
+  does not cover), and on the same kind of machine with the same packages
+  (:func:`~bench.core.provenance.machine`, :func:`~bench.core.provenance.package_versions`:
+  floating-point kernels differ between them, so a stage from elsewhere would give a record
+  neither machine's run would give);
 * restoring must leave the fit exactly where running the phase would have
   (``tests/test_stages.py`` holds DRIL to that, bit for bit, through the runner);
 * a stage holds no learning-curve point (:func:`stage` refuses one that scores any: a restored
@@ -38,7 +43,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, TypeVar
 
-from bench.core.provenance import machine
+from bench.core.provenance import machine, package_versions
 from bench.harness import curves
 
 T = TypeVar("T")
@@ -79,12 +84,17 @@ class StageStore:
         self.root = Path(self.root)
 
     def saved(self, name: str) -> dict[str, Any] | None:
-        """The metadata of stage ``name`` if this commit saved it whole, else None."""
+        """The metadata of stage ``name`` if it was saved whole by this commit on this kind of
+        machine with these packages, else None."""
         try:
             meta = json.loads((self.root / name / META).read_text())
         except (OSError, ValueError):
             return None
-        return meta if isinstance(meta, dict) and meta.get("commit") == self.commit else None
+        if not isinstance(meta, dict):
+            return None
+        same = (meta.get("commit") == self.commit and meta.get("machine") == machine()
+                and meta.get("versions") == package_versions())
+        return meta if same else None
 
     def stage(self, name: str, run: Callable[[], T], save: Callable[[T, Path], None],
               restore: Callable[[Path], T]) -> T:
@@ -120,11 +130,11 @@ class StageStore:
             save(out, tmp)
             meta = {"stage": name, "commit": self.commit, "wall_s": round(wall, 3),
                     "created": datetime.now(UTC).isoformat(timespec="seconds"),
-                    "machine": machine()}
+                    "machine": machine(), "versions": package_versions()}
             (tmp / META).write_text(json.dumps(meta, indent=1))
             shutil.rmtree(final, ignore_errors=True)  # another commit's, or a torn one
             os.replace(tmp, final)
-        except OSError as exc:
+        except Exception as exc:  # noqa: BLE001 - e.g. torch.save's RuntimeError on a full disk
             warnings.warn(f"could not save stage {name!r} in {self.root} ({exc}); the fit goes "
                           "on, but a stopped run will redo this stage", stacklevel=3)
         finally:
