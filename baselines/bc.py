@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
 from typing import Any, ClassVar
 
 import numpy as np
@@ -16,7 +15,7 @@ import numpy as np
 from bcnd import BCND, BCNDConfig
 from bcnd.networks import train_flops_per_sample
 from bench.harness import curves
-from bench.harness.cost_rates import current_rate_source
+from bench.harness.cost_rates import busy_note, current_rate_source
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 from bench.harness.suites import Cell, Profile
 
@@ -80,24 +79,21 @@ def train_flops_per_s() -> tuple[float, str]:
     :func:`~bench.harness.cost_rates.rate_source`."""
     if current_rate_source() == "machine":
         probe = probe_train_flops()
-        load, cores = os.getloadavg()[0], os.cpu_count() or 1
-        busy = (f"; the machine was busy (load {load:.1f} on {cores} cores), so this reads "
-                "low if the run will have a core to itself" if load > cores - 0.5 else "")
         return probe * FIT_OVER_PROBE, (
             f"{probe * FIT_OVER_PROBE / 1e9:.0f} GFLOP/s of matrix products, this machine now "
             f"(a 1 s probe of the trainer, {probe / 1e9:.0f} GFLOP/s, x {FIT_OVER_PROBE}, the "
             f"ratio of published fits to the probe; the development machine's fits ran "
-            f"{TRAIN_FLOPS_PER_S / 1e9:.0f}{busy})")
+            f"{TRAIN_FLOPS_PER_S / 1e9:.0f}{busy_note()})")
     return TRAIN_FLOPS_PER_S, (f"{TRAIN_FLOPS_PER_S / 1e9:.0f} GFLOP/s of matrix products "
                                "(the development machine's published table2 fit walls)")
 
 
 def _layer_sizes(cfg: BCNDConfig, task: str) -> tuple[int, ...]:
-    return (*_io_widths(task)[:1], *cfg.hidden_sizes, _io_widths(task)[1])
+    return (*io_widths(task)[:1], *cfg.hidden_sizes, io_widths(task)[1])
 
 
 @functools.cache
-def _io_widths(task: str) -> tuple[int, int]:
+def io_widths(task: str) -> tuple[int, int]:
     """(observation width, network outputs) of a task (its spaces build an env: cached)."""
     from bench.data.tasks import get_task
 

@@ -44,7 +44,9 @@ Budget on Hopper: the reference runs DRIL for 20M env steps; our ``paper`` profi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -54,15 +56,26 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 
+from baselines.bc import io_widths, pairs_of
 from baselines.interaction.config import InteractionConfig
 from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
+from bcnd.networks import train_flops_per_sample
+from bench.harness.cost_rates import busy_note, current_rate_source
 from bench.harness.methods import FitResult, MethodInput, register_method
 from bench.harness.stages import stage
+from bench.harness.suites import Cell, Profile
 
 ENSEMBLE_EPOCHS_PAPER = 100
 WARM_START_EPOCHS_PAPER = 100
+#: for dry-run estimates under ``--rates machine``: seconds of the warm start per BC step
+#: (100 epochs of 2,100 steps of 100 rows took 226.5 s: the ``warm_start`` stage of Table 1's
+#: HalfCheetah seed 1 on a 2-core AMD EPYC, torch AVX2, the other core busy; commit 326e127).
+#: Its policy is small, so its steps cost Python and optimiser overhead more than products
+WARM_START_STEP_SECONDS = 226.5 / 210_000
+#: the ensemble probe's problem: HalfCheetah's widths, 1 epoch of this many pairs per member
+ENSEMBLE_PROBE_PAIRS, ENSEMBLE_PROBE_IO = 5_000, (17, 6)
 
 
 @dataclass(frozen=True)
@@ -115,6 +128,40 @@ def fit_bootstrap_ensemble(obs: np.ndarray, acts: np.ndarray, action_space: gym.
     trainer = BCND(bc_cfg, action_space=action_space)
     return trainer.fit_many([(obs[i], acts[i]) for i in samples],
                             seeds=[seed * 1000 + k for k in range(cfg.n_members)])
+
+
+def ensemble_flops(cfg: DRILConfig, n_pairs: int, io: tuple[int, int]) -> float:
+    """Matrix-product FLOPs of :func:`fit_bootstrap_ensemble`: every member passes over its
+    ``n_pairs`` bootstrap resample ``cfg.ensemble_epochs`` times."""
+    sizes = (io[0], *cfg.ensemble_hidden, io[1])
+    return cfg.n_members * n_pairs * cfg.ensemble_epochs * train_flops_per_sample(sizes)
+
+
+@functools.cache
+def probe_ensemble_flops() -> float:
+    """Matrix-product FLOP/s of DRIL's ensemble fit on this machine now: the better of 2
+    one-epoch fits of :data:`ENSEMBLE_PROBE_PAIRS` synthetic pairs (about 1 s in all) after
+    a warm-up, on one torch thread, as suites' jobs run.  Its 2 x 512 layers run the trainer
+    at another rate than the BC family's 100-wide ones (:func:`baselines.bc.probe_train_flops`),
+    so it is probed with its own shapes."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        rng = np.random.default_rng(0)
+        n, (n_obs, n_act) = ENSEMBLE_PROBE_PAIRS, ENSEMBLE_PROBE_IO
+        obs = rng.standard_normal((n, n_obs)).astype(np.float32)
+        acts = rng.uniform(-1.0, 1.0, (n, n_act)).astype(np.float32)
+        space = gym.spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
+        cfg = DRILConfig(ensemble_epochs=1)
+        fit_bootstrap_ensemble(obs[:500], acts[:500], space, cfg, 0)  # warm-up
+        best = float("inf")
+        for _ in range(2):
+            start = time.perf_counter()
+            fit_bootstrap_ensemble(obs, acts, space, cfg, 0)
+            best = min(best, time.perf_counter() - start)
+        return ensemble_flops(cfg, n, ENSEMBLE_PROBE_IO) / best
+    finally:
+        torch.set_num_threads(threads)
 
 
 def save_members(members: list[EnsemblePolicy], folder: Path) -> None:
@@ -303,10 +350,32 @@ class DRIL(InteractionMethod):
         "warm_start_epochs": (WARM_START_EPOCHS_PAPER, 1)}
     # dry-run rates (results/published/table1-quick records on HalfCheetah, 504-575 s; commit
     # 153c5e0): PPO with interleaved BC steps taken at 1,700 env steps/s, the rest (about
-    # 430 s at the quick budgets) the ensemble and warm start, scaled to the paper's 2,001
-    # epochs
+    # 430 s at the quick budgets) the ensemble and warm start, scaled to the paper profile's
+    # 100 epochs; under ``--rates machine`` the ensemble is probed (:meth:`pretrain_estimate`)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 1_700}
     pretrain_seconds: ClassVar[float] = 2_150.0
+
+    @classmethod
+    def pretrain_estimate(cls, profile: Profile, cell: Cell, cfg: Any) -> float:
+        """The development machine's constant, or under ``--rates machine`` the ensemble's
+        FLOPs at this machine's :func:`probe_ensemble_flops` plus the warm start's steps at
+        :data:`WARM_START_STEP_SECONDS`: the ensemble is most of a DRIL cell's time and its
+        rate differs between machines by more than the constant can cover."""
+        if current_rate_source() != "machine":
+            return super().pretrain_estimate(profile, cell, cfg)
+        n_pairs = pairs_of(cell)
+        ensemble = ensemble_flops(cfg, n_pairs, io_widths(cell.task)) / probe_ensemble_flops()
+        steps_per_epoch = -(-n_pairs // cfg.bc_batch_size)
+        return ensemble + cfg.warm_start_epochs * steps_per_epoch * WARM_START_STEP_SECONDS
+
+    @classmethod
+    def pretrain_basis(cls) -> str:
+        if current_rate_source() != "machine":
+            return super().pretrain_basis()
+        return (f" + the ensemble at {probe_ensemble_flops() / 1e9:.0f} GFLOP/s of matrix "
+                "products, this machine now (a 1 s probe of its own networks), and the warm "
+                f"start at {WARM_START_STEP_SECONDS * 1e3:.2f} ms per BC step (one AVX2 machine)"
+                f"{busy_note()}")
 
     def fit(self, data: MethodInput) -> FitResult:
         """Ensemble, threshold, warm start, then PPO + BC within the env-step budget.

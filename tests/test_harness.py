@@ -340,6 +340,33 @@ def test_dry_run_rates_come_from_the_named_source(monkeypatch):
         _args(rates="fast")
 
 
+def test_dril_estimate_probes_its_ensemble_under_machine_rates(monkeypatch):
+    """'machine' replaces DRIL's pre-training constant by its ensemble's FLOPs at its own
+    probe plus the warm start's BC steps; 'development' keeps the constant; RL is the same."""
+    import baselines.dril as dril
+    from bcnd.networks import train_flops_per_sample
+
+    monkeypatch.setattr(dril, "probe_ensemble_flops", lambda: 50e9)
+    opts = dict(suite="table1", profile="paper", dry_run=True,
+                filter="task=HalfCheetah-v4,seed=0,method=DRIL")
+    dev = runner.main(_args(rates="development", **opts))
+    here = runner.main(_args(rates="machine", **opts))
+    pairs = 21 * 10_000
+    ensemble = 5 * pairs * 100 * train_flops_per_sample((17, 512, 512, 6)) / 50e9
+    warm = 100 * (pairs // 100) * dril.WARM_START_STEP_SECONDS
+    assert (here.estimate.train_hours - dev.estimate.train_hours) * 3600 == pytest.approx(
+        ensemble + warm - dril.DRIL.pretrain_seconds)
+    assert "50 GFLOP/s" in here.rates and "ensemble" in here.rates
+    assert "35.8 min pre-training" in dev.rates and "GFLOP/s" not in dev.rates
+
+
+def test_the_dril_ensemble_probe_measures_a_rate():
+    import baselines.dril as dril
+
+    dril.probe_ensemble_flops.cache_clear()
+    assert 1e8 < dril.probe_ensemble_flops() < 1e13
+
+
 def test_the_trainer_probe_measures_a_rate():
     import baselines.bc as bc
 

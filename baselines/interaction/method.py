@@ -47,7 +47,19 @@ class InteractionMethod(Method):
         per_step = cls.step_seconds.get(learner, max(cls.step_seconds.values()))
         per_step = per_step * split_slowdown(cfg.n_envs) + env_step_extra_seconds(cell.task)
         steps = schedule(cfg, int(cfg.env_steps)).env_steps
-        return steps * per_step + cls.pretrain_seconds * profile.epochs / PAPER_EPOCHS
+        return steps * per_step + cls.pretrain_estimate(profile, cell, cfg)
+
+    @classmethod
+    def pretrain_estimate(cls, profile: Profile, cell: Cell, cfg: Any) -> float:
+        """Seconds of the training before RL: :attr:`pretrain_seconds`, scaled like the
+        profile's budgets; a method that can measure its own on this machine overrides it."""
+        return cls.pretrain_seconds * profile.epochs / PAPER_EPOCHS
+
+    @classmethod
+    def pretrain_basis(cls) -> str:
+        """Where :meth:`pretrain_estimate`'s figure comes from (empty: no pre-training)."""
+        return (f" + {cls.pretrain_seconds / 60:.1f} min pre-training at the paper budget "
+                "(the same records)" if cls.pretrain_seconds else "")
 
     @classmethod
     def curve_points(cls, profile: Profile, cell: Cell) -> int:
@@ -60,6 +72,5 @@ class InteractionMethod(Method):
     def estimate_basis(cls) -> str:
         rates = ", ".join(f"{k.upper()} {1 / v:,.0f} env steps/s"
                           for k, v in cls.step_seconds.items())
-        pre = (f" + {cls.pretrain_seconds / 60:.1f} min pre-training at the paper budget"
-               if cls.pretrain_seconds else "")
-        return f"{rates} on Hopper at the profiles' split{pre} (published table1 records)"
+        return (f"{rates} on Hopper at the profiles' split (published table1 records)"
+                f"{cls.pretrain_basis()}")

@@ -9,6 +9,7 @@ on the machine at hand (the BC family) does so.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -74,3 +75,10 @@ def rate_source(name: str) -> Iterator[None]:
 def current_rate_source() -> str:
     """The rate source estimates are made with now (:func:`rate_source`)."""
     return _RATE_SOURCE.get()
+
+
+def busy_note() -> str:
+    """What a probe's reading means on a busy machine ('' when the load leaves a core)."""
+    load, cores = os.getloadavg()[0], os.cpu_count() or 1
+    return (f"; the machine was busy (load {load:.1f} on {cores} cores), so this reads low if "
+            "the run will have a core to itself" if load > cores - 0.5 else "")
