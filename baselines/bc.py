@@ -15,7 +15,7 @@ import numpy as np
 from bcnd import BCND, BCNDConfig
 from bcnd.networks import train_flops_per_sample
 from bench.harness import curves
-from bench.harness.cost_rates import busy_note, current_rate_source
+from bench.harness.cost_rates import best_seconds, busy_note, current_rate_source
 from bench.harness.methods import FitResult, Info, Method, MethodInput, register_method
 from bench.harness.suites import Cell, Profile
 
@@ -42,20 +42,7 @@ def probe_train_flops() -> float:
     """Matrix-product FLOP/s of the ``bcnd`` trainer on this machine now: the best of 3
     one-iteration fits (K = 5, :data:`PROBE_EPOCHS` epochs of :data:`PROBE_PAIRS` synthetic
     Hopper-shaped pairs; about 1 s in all) after a warm-up fit, set-up included, on one
-    torch thread, as suites' jobs run."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        return _time_probe_fits()
-    finally:
-        torch.set_num_threads(threads)
-
-
-def _time_probe_fits() -> float:
-    import time
-
+    torch thread, as suites' jobs run (:func:`~bench.harness.cost_rates.best_seconds`)."""
     from gymnasium import spaces
 
     rng = np.random.default_rng(0)
@@ -63,15 +50,12 @@ def _time_probe_fits() -> float:
     acts = rng.uniform(-1.0, 1.0, (PROBE_PAIRS, PROBE_IO[1])).astype(np.float32)
     space = spaces.Box(-1.0, 1.0, (PROBE_IO[1],), dtype=np.float32)
     cfg = dataclasses.replace(BCNDConfig(), n_iterations=1, epochs=PROBE_EPOCHS, device="cpu")
-    BCND(dataclasses.replace(cfg, epochs=1), space).fit(obs, acts)  # warm-up: compile, caches
-    best = float("inf")
-    for _ in range(3):
-        start = time.perf_counter()
-        BCND(cfg, space).fit(obs, acts)
-        best = min(best, time.perf_counter() - start)
+    seconds = best_seconds(
+        lambda: BCND(cfg, space).fit(obs, acts), repeats=3,
+        warm_up=lambda: BCND(dataclasses.replace(cfg, epochs=1), space).fit(obs, acts))
     flops = member_samples(cfg, PROBE_PAIRS) * train_flops_per_sample(
         (PROBE_IO[0], *cfg.hidden_sizes, PROBE_IO[1]))
-    return flops / best
+    return flops / seconds
 
 
 def train_flops_per_s() -> tuple[float, str]:

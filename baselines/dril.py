@@ -46,7 +46,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -62,7 +61,7 @@ from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
 from bcnd import BCND, BCNDConfig, EnsemblePolicy
 from bcnd.networks import train_flops_per_sample
-from bench.harness.cost_rates import busy_note, current_rate_source
+from bench.harness.cost_rates import best_seconds, busy_note, current_rate_source
 from bench.harness.methods import FitResult, MethodInput, register_method
 from bench.harness.stages import stage
 from bench.harness.suites import Cell, Profile
@@ -144,24 +143,16 @@ def probe_ensemble_flops() -> float:
     a warm-up, on one torch thread, as suites' jobs run.  Its 2 x 512 layers run the trainer
     at another rate than the BC family's 100-wide ones (:func:`baselines.bc.probe_train_flops`),
     so it is probed with its own shapes."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        rng = np.random.default_rng(0)
-        n, (n_obs, n_act) = ENSEMBLE_PROBE_PAIRS, ENSEMBLE_PROBE_IO
-        obs = rng.standard_normal((n, n_obs)).astype(np.float32)
-        acts = rng.uniform(-1.0, 1.0, (n, n_act)).astype(np.float32)
-        space = gym.spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
-        cfg = DRILConfig(ensemble_epochs=1)
-        fit_bootstrap_ensemble(obs[:500], acts[:500], space, cfg, 0)  # warm-up
-        best = float("inf")
-        for _ in range(2):
-            start = time.perf_counter()
-            fit_bootstrap_ensemble(obs, acts, space, cfg, 0)
-            best = min(best, time.perf_counter() - start)
-        return ensemble_flops(cfg, n, ENSEMBLE_PROBE_IO) / best
-    finally:
-        torch.set_num_threads(threads)
+    rng = np.random.default_rng(0)
+    n, (n_obs, n_act) = ENSEMBLE_PROBE_PAIRS, ENSEMBLE_PROBE_IO
+    obs = rng.standard_normal((n, n_obs)).astype(np.float32)
+    acts = rng.uniform(-1.0, 1.0, (n, n_act)).astype(np.float32)
+    space = gym.spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
+    cfg = DRILConfig(ensemble_epochs=1)
+    seconds = best_seconds(
+        lambda: fit_bootstrap_ensemble(obs, acts, space, cfg, 0), repeats=2,
+        warm_up=lambda: fit_bootstrap_ensemble(obs[:500], acts[:500], space, cfg, 0))
+    return ensemble_flops(cfg, n, ENSEMBLE_PROBE_IO) / seconds
 
 
 def save_members(members: list[EnsemblePolicy], folder: Path) -> None:

@@ -367,6 +367,30 @@ def test_the_dril_ensemble_probe_measures_a_rate():
     assert 1e8 < dril.probe_ensemble_flops() < 1e13
 
 
+def test_best_seconds_warms_up_once_times_the_shortest_and_restores_threads(monkeypatch):
+    import torch
+
+    from bench.harness import cost_rates
+
+    clock = iter([0.0, 5.0, 10.0, 12.0, 20.0, 24.0])  # runs of 5, 2 and 4 s
+    monkeypatch.setattr(cost_rates.time, "perf_counter", lambda: next(clock))
+    calls, seen = [], []
+
+    def run():
+        calls.append("run")
+        seen.append(torch.get_num_threads())
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        best = cost_rates.best_seconds(run, repeats=3, warm_up=lambda: calls.append("warm"))
+        assert best == 2.0
+        assert calls == ["warm", "run", "run", "run"] and seen == [1, 1, 1]
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_the_trainer_probe_measures_a_rate():
     import baselines.bc as bc
 

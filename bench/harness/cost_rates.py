@@ -10,7 +10,8 @@ on the machine at hand (the BC family) does so.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 
@@ -82,3 +83,24 @@ def busy_note() -> str:
     load, cores = os.getloadavg()[0], os.cpu_count() or 1
     return (f"; the machine was busy (load {load:.1f} on {cores} cores), so this reads low if "
             "the run will have a core to itself" if load > cores - 0.5 else "")
+
+
+def best_seconds(run: Callable[[], object], repeats: int,
+                 warm_up: Callable[[], object] | None = None) -> float:
+    """The shortest wall time of ``repeats`` calls of ``run`` after one untimed call of
+    ``warm_up`` (compilation, caches, allocator), all on one torch thread, as suites' jobs
+    run; the caller's thread count is restored.  The probes behind the machine's rates."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        (warm_up or run)()
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            run()
+            best = min(best, time.perf_counter() - start)
+        return best
+    finally:
+        torch.set_num_threads(threads)
