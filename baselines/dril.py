@@ -418,5 +418,5 @@ class DRIL(InteractionMethod):
                 "demo_reward_positive": reward.demo_positive,
                 "warm_start_loss": warm["loss"], "warm_start_steps": warm["steps"],
                 "interleaved_bc_steps": res.info["interleaved_bc_steps"],
-                "ensemble_member_steps": member_steps}
+                "ensemble_member_steps": member_steps, "action_std": res.info["action_std"]}
         return dataclasses.replace(res, grad_steps=res.grad_steps + member_steps, info=info)

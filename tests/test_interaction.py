@@ -231,6 +231,10 @@ def test_policy_adapter_box_normalisation_and_clipping():
     np.testing.assert_array_equal(s1, s2)
     assert (s1 >= space.low).all() and (s1 <= space.high).all()
     assert adapter.act(obs[0]).shape == (1,)
+    # the sampled acting's spread, as records carry it
+    with torch.no_grad():
+        ppo.policy.log_std.fill_(np.log(0.5))
+    assert adapter.action_std() == [0.5]
 
 
 def test_policy_adapter_discrete_returns_int64():
@@ -242,6 +246,7 @@ def test_policy_adapter_discrete_returns_int64():
     assert a.dtype == np.int64 and a.shape == (5,) and set(a) <= {0, 1}
     b = adapter.act(obs, deterministic=False, rng=np.random.default_rng(0))
     assert b.dtype == np.int64
+    assert adapter.action_std() is None
 
 
 # --------------------------------------------------------------------------------------------
@@ -578,6 +583,11 @@ def _check_records(recs: dict) -> None:
         last = rec.curve["points"][-1]
         assert last["done"] == rec.compute["env_steps"], name
         assert len(last["deterministic"]) == len(last["stochastic"]) == smoke.curve_episodes
+        std = rec.fit_info["action_std"]  # the Gaussian head's spread at the end of training
+        if rec.task == "CartPole-v1":
+            assert std is None, name
+        else:
+            assert len(std) == gym.make(rec.task).action_space.shape[0] and min(std) > 0, name
 
 
 def test_every_method_end_to_end_on_hopper(tmp_path):

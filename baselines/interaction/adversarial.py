@@ -189,5 +189,6 @@ def run_adversarial(cfg: AdversarialConfig, data: MethodInput, demonstrations: A
             "disc_loss_first": disc_losses[0], "disc_loss_last": disc_losses[-1],
             "horizon": cfg.horizon, "learner": type(ppo).__name__}
     grad = learner_grad_steps(cfg, sched) + len(disc_losses)
-    return FitResult(SB3PolicyAdapter.from_model(ppo, data.action_space), grad_steps=grad,
-                     env_steps=used, info=info)
+    policy = SB3PolicyAdapter.from_model(ppo, data.action_space)
+    return FitResult(policy, grad_steps=grad, env_steps=used,
+                     info={**info, "action_std": policy.action_std()})

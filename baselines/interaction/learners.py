@@ -216,8 +216,9 @@ def run_on_reward(cfg: InteractionConfig, data: MethodInput, reward_fn: Callable
         extra, more = after_learn(model)
         grad += extra
         info.update(more)
-    return FitResult(SB3PolicyAdapter.from_model(model, data.action_space), grad_steps=grad,
-                     env_steps=used, info=info)
+    policy = SB3PolicyAdapter.from_model(model, data.action_space)
+    return FitResult(policy, grad_steps=grad, env_steps=used,
+                     info={**info, "action_std": policy.action_std()})
 
 
 def ppo_grad_steps(cfg: InteractionConfig, sched: Schedule) -> int:

@@ -45,6 +45,15 @@ class SB3PolicyAdapter:
                        norm.clip_obs, norm.epsilon)
         return cls(model.policy, action_space)
 
+    def action_std(self) -> list[float] | None:
+        """The Gaussian head's std per action dimension (SB3's is state-independent), rounded
+        to 4 digits; None for a discrete policy.  How far a learner's sampled acting strays
+        from its mean action: the gap between the two protocols' scores."""
+        log_std = getattr(self.policy, "log_std", None)
+        if log_std is None:
+            return None
+        return [round(float(v), 4) for v in torch.exp(log_std.detach()).cpu()]
+
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """Observations as the policy saw them in training."""
         return vec_normalize_obs(np.asarray(obs, np.float64), self.obs_mean, self.obs_var,
