@@ -41,6 +41,7 @@ before returning); ours scores the true final observation.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -49,10 +50,13 @@ import numpy as np
 import torch
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+from baselines.bc import io_widths
 from baselines.interaction.config import InteractionConfig
 from baselines.interaction.learners import run_on_reward
 from baselines.interaction.method import InteractionMethod
+from bcnd.networks import train_flops_per_sample
 from bcnd.subnormals import subnormals_flushed
+from bench.harness.cost_rates import best_seconds, busy_note, current_rate_source
 from bench.harness.methods import FitResult, Info, MethodInput, register_method
 from bench.harness.suites import Cell, Profile
 
@@ -341,6 +345,44 @@ def fit_reward_ensemble(obs: np.ndarray, episode_starts: np.ndarray, ranking: np
     return ens, {"valid_accuracy": valid_acc, "final_loss": losses}
 
 
+def reward_step_flops(obs_dim: int, cfg: TREXConfig) -> float:
+    """Matrix-product FLOPs of one :func:`train_member` step with every snippet at its
+    ``snippet_max`` (HalfCheetah's and Ant's 1,000-step episodes; an upper bound where
+    episodes are shorter, as Hopper's noisy ones): ``batch_size`` pairs x 2 snippets."""
+    rows = cfg.batch_size * 2 * cfg.snippet_max
+    return rows * train_flops_per_sample((obs_dim, *cfg.hidden, 1))
+
+
+#: the reward-step probe's problem: HalfCheetah's observation width, the paper's networks and
+#: batches, 10 timed steps (about 0.5 s on one core)
+REWARD_PROBE_OBS, REWARD_PROBE_STEPS = 17, 10
+
+
+@functools.cache
+def probe_reward_flops() -> float:
+    """Matrix-product FLOP/s of T-REX's reward learning on this machine now: the better of 2
+    runs of :data:`REWARD_PROBE_STEPS` Bradley-Terry steps of one reward net on synthetic
+    full-length snippets, after 2 warm-up steps, on one torch thread with subnormals
+    flushed, as in :func:`fit_reward_ensemble`."""
+    cfg = TREXConfig()
+    rng = np.random.default_rng(0)
+    n, width = 4 * cfg.batch_size, cfg.snippet_max
+    x = torch.as_tensor(rng.standard_normal((n * width, REWARD_PROBE_OBS)).astype(np.float32))
+    full = np.full(n, width, np.int64)
+    pairs = SnippetPairs(rng.integers(0, (n - 1) * width, n), full,
+                         rng.integers(0, (n - 1) * width, n), full, rng.integers(0, 2, n))
+    net = RewardEnsemble._net(REWARD_PROBE_OBS, tuple(cfg.hidden))
+
+    def steps(k: int):
+        return lambda: train_member(net, x, pairs, steps=k, batch_size=cfg.batch_size,
+                                    lr=cfg.learning_rate, l2_reg=cfg.l2_reg, label_noise=0.0,
+                                    rng=np.random.default_rng(1))
+
+    with subnormals_flushed(True):
+        seconds = best_seconds(steps(REWARD_PROBE_STEPS), repeats=2, warm_up=steps(2))
+    return REWARD_PROBE_STEPS * reward_step_flops(REWARD_PROBE_OBS, cfg) / seconds
+
+
 # --------------------------------------------------------------------------------------------
 # the learned reward for PPO
 
@@ -399,21 +441,28 @@ class TREX(InteractionMethod):
     # table1 records, results/published/table1-*; commit 153c5e0);
     # reward learning about 30 ms per step on one core (5,120 snippet rows through a 2 x 256
     # net and back), flat with subnormals flushed (see fit_reward_ensemble)
+    # ``--rates machine`` probes reward learning instead (:meth:`pretrain_estimate`)
     step_seconds: ClassVar[dict[str, float]] = {"ppo": 1 / 2_000}
     REWARD_STEP_S = 0.03
 
     @classmethod
-    def estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
-        """PPO's share as for every interaction method, plus reward learning at the measured
-        per-step cost."""
-        cfg = cls.configure(profile, dict(cell.overrides))
-        per_net = int(cfg.train_steps) * cls.REWARD_STEP_S
-        return super().estimate_seconds(profile, cell) + cfg.n_models * per_net
+    def pretrain_estimate(cls, profile: Profile, cell: Cell, cfg: Any) -> float:
+        """Reward learning: ``n_models`` x ``train_steps`` steps, each at the development
+        machine's :attr:`REWARD_STEP_S`, or under ``--rates machine`` each step's FLOPs
+        (:func:`reward_step_flops`) at this machine's :func:`probe_reward_flops` (on one
+        AVX2 instance a HalfCheetah step took 48 ms, not 30, the other core busy)."""
+        steps = cfg.n_models * int(cfg.train_steps)
+        if current_rate_source() != "machine":
+            return steps * cls.REWARD_STEP_S
+        return steps * reward_step_flops(io_widths(cell.task)[0], cfg) / probe_reward_flops()
 
     @classmethod
-    def estimate_basis(cls) -> str:
-        return (super().estimate_basis()
-                + f"; reward learning {cls.REWARD_STEP_S * 1e3:.0f} ms per step")
+    def pretrain_basis(cls) -> str:
+        if current_rate_source() != "machine":
+            return f"; reward learning {cls.REWARD_STEP_S * 1e3:.0f} ms per step"
+        return (f"; reward learning at {probe_reward_flops() / 1e9:.0f} GFLOP/s of matrix "
+                "products, this machine now (a 1 s probe of its own step, every snippet at "
+                f"its 40-step maximum){busy_note()}")
 
     def fit(self, data: MethodInput) -> FitResult:
         """Reward learning, then PPO within the env-step budget."""

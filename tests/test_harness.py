@@ -360,6 +360,32 @@ def test_dril_estimate_probes_its_ensemble_under_machine_rates(monkeypatch):
     assert "35.8 min pre-training" in dev.rates and "GFLOP/s" not in dev.rates
 
 
+def test_trex_estimate_probes_its_reward_learning_under_machine_rates(monkeypatch):
+    """'machine' prices T-REX's reward steps at its own probe's FLOP/s; 'development' at the
+    constant; the RL share is the same."""
+    import baselines.trex as trex
+    from bcnd.networks import train_flops_per_sample
+
+    monkeypatch.setattr(trex, "probe_reward_flops", lambda: 40e9)
+    opts = dict(suite="table1", profile="paper", dry_run=True,
+                filter="task=HalfCheetah-v4,seed=0,method=T-REX")
+    dev = runner.main(_args(rates="development", **opts))
+    here = runner.main(_args(rates="machine", **opts))
+    steps = 5 * 10_000
+    step_flops = 64 * 2 * 40 * train_flops_per_sample((17, 256, 256, 1))
+    assert (here.estimate.train_hours - dev.estimate.train_hours) * 3600 == pytest.approx(
+        steps * (step_flops / 40e9 - trex.TREX.REWARD_STEP_S))
+    assert "reward learning at 40 GFLOP/s" in here.rates
+    assert "reward learning 30 ms per step" in dev.rates
+
+
+def test_the_trex_reward_probe_measures_a_rate():
+    import baselines.trex as trex
+
+    trex.probe_reward_flops.cache_clear()
+    assert 1e8 < trex.probe_reward_flops() < 1e13
+
+
 def test_the_dril_ensemble_probe_measures_a_rate():
     import baselines.dril as dril
 
