@@ -231,8 +231,9 @@ def _cmd_run(args: argparse.Namespace) -> None:
 
 def dry_run_lines(plan: RunPlan) -> list[str]:
     """What ``bench run --dry-run`` prints of a :class:`~bench.harness.runner.RunPlan`: the
-    cells, one a line, each marked done, stale or to run by the results folder's records,
-    then the estimate of the pending cells' cost and where its rates come from."""
+    cells, one a line, each marked done, stale or to run by the results folder's records (and
+    the saved stages a pending one would resume from), then the estimate of the pending
+    cells' cost and where its rates come from."""
     est, progress = plan.estimate, plan.progress
     done, stale = {c.cell_id for c in progress.done}, progress.stale
     n_pending = len(progress.pending)
@@ -246,12 +247,18 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
         flag = "  (method not registered)" if c.method in plan.unregistered else ""
         flag += ("  done" if c.cell_id in done else
                  f"  stale: {stale[c.cell_id]}" if c.cell_id in stale else "")
+        if c.cell_id in plan.resumes:
+            flag += "  resumes from saved stages: " + ", ".join(
+                f"{name} ({wall / 60:.1f} min)" for name, wall in plan.resumes[c.cell_id])
         eps = (f"demos({len(c.demonstrators)})" if c.demonstrators is not None
                else c.dataset.eps_label)
         lines.append(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} "
                      f"N={c.n_pairs:<7} seed={c.seed}{flag}")
+    saved_h = sum(wall for found in plan.resumes.values() for _, wall in found) / 3600
+    resumed = f" left after {saved_h:.2f} h of saved stages" if plan.resumes else ""
     lines.append(f"estimate of the {n_pending} to run: ~{est.cpu_hours:.2f} CPU-hours on one core "
-                 f"({est.train_hours:.2f} h training, {est.eval_hours:.2f} h evaluation of "
+                 f"({est.train_hours:.2f} h training{resumed}, {est.eval_hours:.2f} h evaluation "
+                 f"of "
                  f"about {est.eval_env_steps:.3g} env steps, {est.build_hours:.2f} h "
                  f"building datasets); {plan.rates}")
     return lines

@@ -4,6 +4,7 @@ alone and through the runner."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from bench.cli import dry_run_lines
 from bench.data.tasks import get_task
 from bench.harness import curves, runner, stages
 from bench.harness.access import method_input
@@ -212,6 +214,23 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
         meta = json.loads(meta_file.read_text())
         meta_file.write_text(json.dumps({**meta, "wall_s": 1e6}))
         assert not list((tmp_path / "resumed" / "records").glob("*.json"))
+        # the dry run names what a rerun from this commit restores, and takes it off the cost
+        dry = dataclasses.replace(options(tmp_path / "resumed"), dry_run=True,
+                                  rates="development")
+        plan = runner.main(dry)
+        (cell_id,) = plan.resumes
+        assert [name for name, _ in plan.resumes[cell_id]] == ["ensemble", "warm_start"]
+        assert plan.resumes[cell_id][0][1] == 1e6
+        whole_plan = runner.main(dataclasses.replace(dry, results=str(tmp_path / "none")))
+        assert whole_plan.resumes == {} and whole_plan.estimate.train_hours > 0
+        assert plan.estimate.train_hours == 0  # 1e6 s saved: nothing left to train
+        assert plan.estimate.cpu_hours == pytest.approx(
+            whole_plan.estimate.cpu_hours - whole_plan.estimate.train_hours)
+        assert "resumes from saved stages: ensemble (16666.7 min), warm_start (" in "\n".join(
+            dry_run_lines(plan))
+        monkeypatch.setattr(runner, "git_commit", lambda: "1" * 40)  # another commit's code
+        assert runner.main(dry).resumes == {}
+        monkeypatch.setattr(runner, "git_commit", lambda: COMMIT)
         monkeypatch.setattr(BCRegularizedPPO, "learn", learn)
         runner.main(options(tmp_path / "resumed"))
         runner.main(options(tmp_path / "whole"))

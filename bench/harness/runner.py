@@ -35,12 +35,12 @@ from bench.harness.cost_rates import (
     current_rate_source,
     rate_source,
 )
-from bench.harness.definition import cell_definition, stale_reason
+from bench.harness.definition import cell_definition, definition_sha, stale_reason
 from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
 from bench.harness.methods import IMPORTED_PLUGINS, Info, load_methods
 from bench.harness.records import ResultRecord, read_record, write_record
-from bench.harness.stages import STAGES_DIR
+from bench.harness.stages import STAGES_DIR, StageStore, cell_folder, storable_commit
 from bench.harness.stages import discard as discard_stages
 from bench.harness.suites import PROFILES, SUITES, Cell, Profile, eps_slug
 
@@ -130,9 +130,12 @@ class RunPlan:
         cells: every cell of the suite after ``--set`` and ``--filter``, in suite order.
         results: the results folder.
         unregistered: methods the cells name that no one registered.
-        estimate: the cost of the pending cells (dry run), else None.
+        estimate: the cost of the pending cells (dry run), else None; saved stages the run
+            would restore are taken off it (their measured wall time).
         rates: where the estimate's rates come from (dry run), else empty.
         progress: the folder's records as the run (or the dry run) found them.
+        resumes: {cell id: ((stage, wall seconds), ...)} of the pending cells whose saved
+            stages this checkout would restore (:func:`saved_stages`; dry run).
     """
 
     profile: Profile
@@ -142,6 +145,7 @@ class RunPlan:
     estimate: Estimate | None = None
     rates: str = ""
     progress: Progress | None = None
+    resumes: Mapping[str, tuple[tuple[str, float], ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.cells:
@@ -331,6 +335,26 @@ def stages_folder(records_dir: Path) -> Path:
     return records_dir.resolve().parent / STAGES_DIR
 
 
+def saved_stages(records_dir: Path, cell: Cell, profile: Profile
+                 ) -> tuple[tuple[str, float], ...]:
+    """(stage, wall seconds) of each stage of ``cell`` in the results folder that a run from
+    this checkout would restore (saved whole under the cell's current definition by this
+    clean commit, on this kind of machine with these packages: :meth:`StageStore.saved`),
+    in the order they were saved."""
+    root = stages_folder(records_dir)
+    if not root.is_dir() or not any(root.glob(f"{cell.cell_id}-*")):
+        return ()
+    commit = git_commit()
+    folder = root / cell_folder(cell.cell_id, definition_sha(cell_definition(cell, profile)))
+    if not storable_commit(commit) or not folder.is_dir():
+        return ()
+    store = StageStore(folder, commit)
+    metas = [store.saved(sub.name) for sub in folder.iterdir()
+             if sub.is_dir() and not sub.name.startswith(".")]
+    found = sorted((m for m in metas if m is not None), key=lambda m: str(m.get("created")))
+    return tuple((str(m["stage"]), float(m["wall_s"])) for m in found)
+
+
 def stored_records(records_dir: Path) -> dict[str, ResultRecord]:
     """{cell id: record} of a records folder; a damaged record is an error naming the file."""
     out = {}
@@ -380,9 +404,16 @@ def plan(options: RunOptions) -> RunPlan:
     with rate_source(options.rates):
         cost = estimate(profile, pending) if pending else Estimate(0.0, 0, 0.0, 0.0, 0.0)
         rates = rates_note(pending or cells)
+    resumes = {c.cell_id: found for c in pending if c.method in methods
+               and (found := saved_stages(records_dir, c, profile))}
+    if resumes:
+        saved_h = sum(wall for found in resumes.values() for _, wall in found) / 3600
+        train = max(0.0, cost.train_hours - saved_h)
+        cost = replace(cost, train_hours=train,
+                       cpu_hours=cost.cpu_hours - (cost.train_hours - train))
     return RunPlan(profile, tuple(cells), results,
                    unregistered=frozenset(c.method for c in cells if c.method not in methods),
-                   estimate=cost, rates=rates, progress=progress)
+                   estimate=cost, rates=rates, progress=progress, resumes=resumes)
 
 
 def run(options: RunOptions) -> RunPlan:
