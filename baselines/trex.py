@@ -449,8 +449,8 @@ class TREX(InteractionMethod):
     def pretrain_estimate(cls, profile: Profile, cell: Cell, cfg: Any) -> float:
         """Reward learning: ``n_models`` x ``train_steps`` steps, each at the development
         machine's :attr:`REWARD_STEP_S`, or under ``--rates machine`` each step's FLOPs
-        (:func:`reward_step_flops`) at this machine's :func:`probe_reward_flops` (on one
-        AVX2 instance a HalfCheetah step took 48 ms, not 30, the other core busy)."""
+        (:func:`reward_step_flops`) at this machine's :func:`probe_reward_flops` (rates differ
+        between instances of one machine by more than the constant covers: docs/performance.md)."""
         steps = cfg.n_models * int(cfg.train_steps)
         if current_rate_source() != "machine":
             return steps * cls.REWARD_STEP_S

@@ -258,8 +258,7 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
     resumed = f" left after {saved_h:.2f} h of saved stages" if plan.resumes else ""
     lines.append(f"estimate of the {n_pending} to run: ~{est.cpu_hours:.2f} CPU-hours on one core "
                  f"({est.train_hours:.2f} h training{resumed}, {est.eval_hours:.2f} h evaluation "
-                 f"of "
-                 f"about {est.eval_env_steps:.3g} env steps, {est.build_hours:.2f} h "
+                 f"of about {est.eval_env_steps:.3g} env steps, {est.build_hours:.2f} h "
                  f"building datasets); {plan.rates}")
     return lines
 
