@@ -340,6 +340,14 @@ def test_dry_run_rates_come_from_the_named_source(monkeypatch):
         _args(rates="fast")
 
 
+def _paper_cell_plans(cell_filter: str) -> tuple[runner.RunPlan, runner.RunPlan]:
+    """The dry-run plans of table1's paper cells ``cell_filter`` under the development
+    machine's rates and under this machine's."""
+    opts = dict(suite="table1", profile="paper", dry_run=True, filter=cell_filter)
+    return (runner.main(_args(rates="development", **opts)),
+            runner.main(_args(rates="machine", **opts)))
+
+
 def test_dril_estimate_probes_its_ensemble_under_machine_rates(monkeypatch):
     """'machine' replaces DRIL's pre-training constant by its ensemble's FLOPs at its own
     probe plus the warm start's BC steps; 'development' keeps the constant; RL is the same."""
@@ -347,10 +355,7 @@ def test_dril_estimate_probes_its_ensemble_under_machine_rates(monkeypatch):
     from bcnd.networks import train_flops_per_sample
 
     monkeypatch.setattr(dril, "probe_ensemble_flops", lambda: 50e9)
-    opts = dict(suite="table1", profile="paper", dry_run=True,
-                filter="task=HalfCheetah-v4,seed=0,method=DRIL")
-    dev = runner.main(_args(rates="development", **opts))
-    here = runner.main(_args(rates="machine", **opts))
+    dev, here = _paper_cell_plans("task=HalfCheetah-v4,seed=0,method=DRIL")
     pairs = 21 * 10_000
     ensemble = 5 * pairs * 100 * train_flops_per_sample((17, 512, 512, 6)) / 50e9
     warm = 100 * (pairs // 100) * dril.WARM_START_STEP_SECONDS
@@ -367,10 +372,7 @@ def test_trex_estimate_probes_its_reward_learning_under_machine_rates(monkeypatc
     from bcnd.networks import train_flops_per_sample
 
     monkeypatch.setattr(trex, "probe_reward_flops", lambda: 40e9)
-    opts = dict(suite="table1", profile="paper", dry_run=True,
-                filter="task=HalfCheetah-v4,seed=0,method=T-REX")
-    dev = runner.main(_args(rates="development", **opts))
-    here = runner.main(_args(rates="machine", **opts))
+    dev, here = _paper_cell_plans("task=HalfCheetah-v4,seed=0,method=T-REX")
     steps = 5 * 10_000
     step_flops = 64 * 2 * 40 * train_flops_per_sample((17, 256, 256, 1))
     assert (here.estimate.train_hours - dev.estimate.train_hours) * 3600 == pytest.approx(
