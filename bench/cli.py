@@ -254,8 +254,8 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
                else c.dataset.eps_label)
         lines.append(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} "
                      f"N={c.n_pairs:<7} seed={c.seed}{flag}")
-    saved_h = sum(wall for found in plan.resumes.values() for _, wall in found) / 3600
-    resumed = f" left after {saved_h:.2f} h of saved stages" if plan.resumes else ""
+    resumed = (f" left after {plan.saved_stage_hours:.2f} h of saved stages"
+               if plan.resumes else "")
     lines.append(f"estimate of the {n_pending} to run: ~{est.cpu_hours:.2f} CPU-hours on one core "
                  f"({est.train_hours:.2f} h training{resumed}, {est.eval_hours:.2f} h evaluation "
                  f"of about {est.eval_env_steps:.3g} env steps, {est.build_hours:.2f} h "

@@ -189,7 +189,7 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
     overrides = (("env_steps", 512), ("n_envs", 2), ("ppo_n_steps", 128),
                  ("ppo_batch_size", 64), ("ensemble_epochs", 2), ("warm_start_epochs", 2))
     suite = Suite("test-stages", "DRIL, stopped and resumed",
-                  (Variant("dril", "DRIL", overrides),), ("Hopper-v4",), eps=(0.3,),
+                  (Variant("dril", "DRIL", overrides),), ("Hopper-v4",), eps=(0.3, 0.5),
                   n_pairs=(300,), default_profile="smoke")
     SUITES.register(suite.name, suite)
     learn = BCRegularizedPPO.learn
@@ -197,9 +197,9 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
     def stopped(self, *args, **kwargs):
         raise KeyboardInterrupt
 
-    def options(results):
+    def options(results, filter="eps=0.3"):  # the eps=0.5 cell only shares dry runs
         return runner.RunOptions(suite=suite.name, profile=None, executor="local", jobs=1,
-                                 ray_address=None, filter=None, results=str(results),
+                                 ray_address=None, filter=filter, results=str(results),
                                  dry_run=False)
 
     try:
@@ -221,11 +221,19 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
         (cell_id,) = plan.resumes
         assert [name for name, _ in plan.resumes[cell_id]] == ["ensemble", "warm_start"]
         assert plan.resumes[cell_id][0][1] == 1e6
+        assert plan.saved_stage_hours == pytest.approx(
+            sum(wall for _, wall in plan.resumes[cell_id]) / 3600) and plan.saved_stage_hours > 277
         whole_plan = runner.main(dataclasses.replace(dry, results=str(tmp_path / "none")))
         assert whole_plan.resumes == {} and whole_plan.estimate.train_hours > 0
         assert plan.estimate.train_hours == 0  # 1e6 s saved: nothing left to train
         assert plan.estimate.cpu_hours == pytest.approx(
             whole_plan.estimate.cpu_hours - whole_plan.estimate.train_hours)
+        # beside a cell without stages, the saved time comes off the resumed cell only
+        both = runner.main(dataclasses.replace(dry, filter=None))
+        other = runner.main(dataclasses.replace(dry, filter="eps=0.5"))
+        assert len(both.progress.pending) == 2 and list(both.resumes) == [cell_id]
+        assert other.estimate.train_hours > 0
+        assert both.estimate.train_hours == pytest.approx(other.estimate.train_hours)
         assert "resumes from saved stages: ensemble (16666.7 min), warm_start (" in "\n".join(
             dry_run_lines(plan))
         monkeypatch.setattr(runner, "git_commit", lambda: "1" * 40)  # another commit's code

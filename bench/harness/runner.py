@@ -131,7 +131,8 @@ class RunPlan:
         results: the results folder.
         unregistered: methods the cells name that no one registered.
         estimate: the cost of the pending cells (dry run), else None; saved stages the run
-            would restore are taken off it (their measured wall time).
+            would restore are taken off it (their measured wall time, at most the cell's own
+            training estimate).
         rates: where the estimate's rates come from (dry run), else empty.
         progress: the folder's records as the run (or the dry run) found them.
         resumes: {cell id: ((stage, wall seconds), ...)} of the pending cells whose saved
@@ -150,6 +151,11 @@ class RunPlan:
     def __post_init__(self) -> None:
         if not self.cells:
             raise InputError("a run plan needs at least one cell")
+
+    @property
+    def saved_stage_hours(self) -> float:
+        """The measured wall time of the saved stages in :attr:`resumes`, in hours."""
+        return sum(wall for found in self.resumes.values() for _, wall in found) / 3600
 
     @property
     def suite(self) -> str:
@@ -407,8 +413,13 @@ def plan(options: RunOptions) -> RunPlan:
     resumes = {c.cell_id: found for c in pending if c.method in methods
                and (found := saved_stages(records_dir, c, profile))}
     if resumes:
-        saved_h = sum(wall for found in resumes.values() for _, wall in found) / 3600
-        train = max(0.0, cost.train_hours - saved_h)
+        # each cell's saved time comes off its own estimate only: a cell whose saved stages
+        # outlast its estimate leaves the others' share alone
+        with rate_source(options.rates):
+            cut_h = sum(min(sum(wall for _, wall in resumes[c.cell_id]),
+                            methods.spec(c.method).estimate_seconds(profile, c))
+                        for c in pending if c.cell_id in resumes) / 3600
+        train = max(0.0, cost.train_hours - cut_h)
         cost = replace(cost, train_hours=train,
                        cpu_hours=cost.cpu_hours - (cost.train_hours - train))
     return RunPlan(profile, tuple(cells), results,
