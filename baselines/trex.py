@@ -346,9 +346,10 @@ def fit_reward_ensemble(obs: np.ndarray, episode_starts: np.ndarray, ranking: np
 
 
 def reward_step_flops(obs_dim: int, cfg: TREXConfig) -> float:
-    """Matrix-product FLOPs of one :func:`train_member` step with every snippet at its
-    ``snippet_max`` (HalfCheetah's and Ant's 1,000-step episodes; an upper bound where
-    episodes are shorter, as Hopper's noisy ones): ``batch_size`` pairs x 2 snippets."""
+    """Matrix-product FLOPs of one :func:`train_member` step: ``batch_size`` pairs x 2
+    snippets, each padded to ``snippet_max`` rows (every step pads to :func:`pairs_max`, the
+    longest snippet of all pairs, which is ``snippet_max`` unless every episode is shorter;
+    Hopper's short noisy episodes are padded too)."""
     rows = cfg.batch_size * 2 * cfg.snippet_max
     return rows * train_flops_per_sample((obs_dim, *cfg.hidden, 1))
 
