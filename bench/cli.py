@@ -247,6 +247,9 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
         flag = "  (method not registered)" if c.method in plan.unregistered else ""
         flag += ("  done" if c.cell_id in done else
                  f"  stale: {stale[c.cell_id]}" if c.cell_id in stale else "")
+        if c.cell_id in plan.supersedes:
+            flag += ("  supersedes record " + ", ".join(plan.supersedes[c.cell_id])
+                     + " (still in the folder)")
         if c.cell_id in plan.resumes:
             flag += "  resumes from saved stages: " + ", ".join(
                 f"{name} ({wall / 60:.1f} min)" for name, wall in plan.resumes[c.cell_id])

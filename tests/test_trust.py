@@ -143,10 +143,21 @@ def test_a_changed_variant_supersedes_its_rows_records(tmp_path):
         reason = stale_in_folder(tmp_path)[old[0].cell_id]
         assert "row 'BC' is now another cell" in reason
         assert "overrides.learning_rate: '(absent)' -> 0.0003" in reason
+        dry = runner.main(_args(suite="t-supersede", results=str(tmp_path), dry_run=True))
+        (new_id,) = (c.cell_id for c in dry.progress.pending)
+        assert new_id != old[0].cell_id and dry.supersedes == {new_id: (old[0].cell_id,)}
+        assert (f"supersedes record {old[0].cell_id} (still in the folder)"
+                in "\n".join(cli.dry_run_lines(dry)))
         plan = runner.main(_args(suite="t-supersede", results=str(tmp_path)))
         assert len(plan.progress.pending) == 1  # the new cell ran, the old record stays
         assert stale_in_folder(tmp_path) == {old[0].cell_id: reason}
         assert len(read_records(tmp_path)) == 2
+        done = runner.main(_args(suite="t-supersede", results=str(tmp_path), dry_run=True))
+        assert [c.cell_id for c in done.progress.done] == [new_id]
+        assert done.supersedes == {new_id: (old[0].cell_id,)}  # until someone removes it
+        (tmp_path / "records" / f"{old[0].cell_id}.json").unlink()
+        assert runner.main(_args(suite="t-supersede", results=str(tmp_path),
+                                 dry_run=True)).supersedes == {}
     finally:
         SUITES.unregister("t-supersede")
     assert stale_in_folder(tmp_path) == {}  # an unregistered suite: nothing to compare with

@@ -173,6 +173,24 @@ def _coordinates(cell: Cell) -> tuple:
     return (cell.label, cell.task, cell.noise, cell.eps, cell.n_pairs, cell.seed)
 
 
+def superseded_records(cells, stored) -> dict[str, tuple[str, ...]]:
+    """{cell id: the ids of ``stored``'s records (a {cell id: record} mapping) that stand at
+    that cell's coordinates (suite, profile, row label, task, noise, eps, pairs, seed) but
+    are other cells}: the records a run of the cell supersedes, e.g. after its row's
+    overrides changed.  Cells with none are left out."""
+    at: dict[tuple, list[str]] = {}
+    for cell_id, rec in stored.items():
+        at.setdefault((rec.suite, rec.profile, *_coordinates(record_cell(rec))), []
+                      ).append(cell_id)
+    out = {}
+    for cell in cells:
+        old = [i for i in at.get((cell.suite, cell.profile, *_coordinates(cell)), ())
+               if i != cell.cell_id]
+        if old:
+            out[cell.cell_id] = tuple(sorted(old))
+    return out
+
+
 def superseded_reason(record: ResultRecord,
                       cache: dict[tuple[str, str], dict[tuple, Cell]] | None = None
                       ) -> str | None:

@@ -35,7 +35,12 @@ from bench.harness.cost_rates import (
     current_rate_source,
     rate_source,
 )
-from bench.harness.definition import cell_definition, definition_sha, stale_reason
+from bench.harness.definition import (
+    cell_definition,
+    definition_sha,
+    stale_reason,
+    superseded_records,
+)
 from bench.harness.jobs import Job, ensure_datasets
 from bench.harness.locks import ResultsLock
 from bench.harness.methods import IMPORTED_PLUGINS, Info, load_methods
@@ -137,6 +142,10 @@ class RunPlan:
         progress: the folder's records as the run (or the dry run) found them.
         resumes: {cell id: ((stage, wall seconds), ...)} of the pending cells whose saved
             stages this checkout would restore (:func:`saved_stages`; dry run).
+        supersedes: {cell id: (record cell id, ...)} of the cells whose rows the folder
+            holds records of under another definition
+            (:func:`~bench.harness.definition.superseded_records`; dry run).  Those records
+            stay where they are (reports leave them out); remove them once the new ones land.
     """
 
     profile: Profile
@@ -147,6 +156,7 @@ class RunPlan:
     rates: str = ""
     progress: Progress | None = None
     resumes: Mapping[str, tuple[tuple[str, float], ...]] = field(default_factory=dict)
+    supersedes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.cells:
@@ -424,7 +434,8 @@ def plan(options: RunOptions) -> RunPlan:
                        cpu_hours=cost.cpu_hours - (cost.train_hours - train))
     return RunPlan(profile, tuple(cells), results,
                    unregistered=frozenset(c.method for c in cells if c.method not in methods),
-                   estimate=cost, rates=rates, progress=progress, resumes=resumes)
+                   estimate=cost, rates=rates, progress=progress, resumes=resumes,
+                   supersedes=superseded_records(cells, stored))
 
 
 def run(options: RunOptions) -> RunPlan:
