@@ -355,7 +355,7 @@ def reward_step_flops(obs_dim: int, cfg: TREXConfig) -> float:
 
 
 #: the reward-step probe's problem: HalfCheetah's observation width, the paper's networks and
-#: batches, 10 timed steps (about 0.5 s on one core)
+#: batches, 10 timed steps after 2 warm-up steps (under 1 s on one core)
 REWARD_PROBE_OBS, REWARD_PROBE_STEPS = 17, 10
 
 
@@ -462,8 +462,8 @@ class TREX(InteractionMethod):
         if current_rate_source() != "machine":
             return f"; reward learning {cls.REWARD_STEP_S * 1e3:.0f} ms per step"
         return (f"; reward learning at {probe_reward_flops() / 1e9:.0f} GFLOP/s of matrix "
-                "products, this machine now (a 1 s probe of its own step, every snippet at "
-                f"its 40-step maximum){busy_note()}")
+                "products, this machine now (a 1 s probe of its own step, every snippet "
+                f"padded to its maximum length){busy_note()}")
 
     def fit(self, data: MethodInput) -> FitResult:
         """Reward learning, then PPO within the env-step budget."""

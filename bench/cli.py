@@ -257,7 +257,7 @@ def dry_run_lines(plan: RunPlan) -> list[str]:
                else c.dataset.eps_label)
         lines.append(f"  {c.label:<20} {c.task:<15} {c.noise:<9} eps={eps:<6} "
                      f"N={c.n_pairs:<7} seed={c.seed}{flag}")
-    resumed = (f" left after {plan.saved_stage_hours:.2f} h of saved stages"
+    resumed = (f" left after {plan.stage_hours_off:.2f} h of saved stages"
                if plan.resumes else "")
     lines.append(f"estimate of the {n_pending} to run: ~{est.cpu_hours:.2f} CPU-hours on one core "
                  f"({est.train_hours:.2f} h training{resumed}, {est.eval_hours:.2f} h evaluation "

@@ -180,7 +180,8 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
     """Stopped in RL (as by a session's end), the rerun restores both stages, writes the record
     an uninterrupted run writes (same returns and curve), names the restored stages with
     their time, and removes the cell's stages."""
-    from baselines.dril import BCRegularizedPPO
+    from baselines.dril import DRIL, BCRegularizedPPO
+    from bench.harness.cost_rates import rate_source
 
     if not (get_task("Hopper-v4").expert_dir / "card.json").exists():
         pytest.skip("the Hopper-v4 expert card is not there yet (bench experts train)")
@@ -221,19 +222,29 @@ def test_a_stopped_dril_cell_resumes_through_the_runner(hopper_ds, tmp_path, mon
         (cell_id,) = plan.resumes
         assert [name for name, _ in plan.resumes[cell_id]] == ["ensemble", "warm_start"]
         assert plan.resumes[cell_id][0][1] == 1e6
-        assert plan.saved_stage_hours == pytest.approx(
-            sum(wall for _, wall in plan.resumes[cell_id]) / 3600) and plan.saved_stage_hours > 277
         whole_plan = runner.main(dataclasses.replace(dry, results=str(tmp_path / "none")))
-        assert whole_plan.resumes == {} and whole_plan.estimate.train_hours > 0
-        assert plan.estimate.train_hours == 0  # 1e6 s saved: nothing left to train
-        assert plan.estimate.cpu_hours == pytest.approx(
-            whole_plan.estimate.cpu_hours - whole_plan.estimate.train_hours)
+        assert whole_plan.resumes == {} and whole_plan.stage_hours_off == 0
+        # 1e6 s saved: all of the stages' share of the estimate comes off, and no more (RL,
+        # which a resumed fit runs again, stays)
+        (cell,) = (c for c in plan.cells if c.cell_id == cell_id)
+        with rate_source("development"):
+            staged_h = DRIL.staged_estimate_seconds(plan.profile, cell) / 3600
+        assert 0 < staged_h < whole_plan.estimate.train_hours
+        assert plan.stage_hours_off == pytest.approx(staged_h)
+        assert plan.estimate.train_hours == pytest.approx(
+            whole_plan.estimate.train_hours - staged_h)
+        assert plan.estimate.cpu_hours == pytest.approx(whole_plan.estimate.cpu_hours - staged_h)
+        assert f"left after {staged_h:.2f} h of saved stages" in "\n".join(dry_run_lines(plan))
         # beside a cell without stages, the saved time comes off the resumed cell only
         both = runner.main(dataclasses.replace(dry, filter=None))
         other = runner.main(dataclasses.replace(dry, filter="eps=0.5"))
         assert len(both.progress.pending) == 2 and list(both.resumes) == [cell_id]
-        assert other.estimate.train_hours > 0
-        assert both.estimate.train_hours == pytest.approx(other.estimate.train_hours)
+        assert both.estimate.train_hours == pytest.approx(
+            other.estimate.train_hours + plan.estimate.train_hours)
+        # Ray workers restore no stages, so a Ray run's dry run counts none
+        ray = runner.main(dataclasses.replace(dry, executor="ray"))
+        assert ray.resumes == {} and ray.stage_hours_off == 0
+        assert ray.estimate.train_hours == pytest.approx(whole_plan.estimate.train_hours)
         assert "resumes from saved stages: ensemble (16666.7 min), warm_start (" in "\n".join(
             dry_run_lines(plan))
         monkeypatch.setattr(runner, "git_commit", lambda: "1" * 40)  # another commit's code

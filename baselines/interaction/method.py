@@ -50,6 +50,12 @@ class InteractionMethod(Method):
         return steps * per_step + cls.pretrain_estimate(profile, cell, cfg)
 
     @classmethod
+    def staged_estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
+        """Stages cover only the training before RL (DRIL's ensemble and warm start): a
+        resumed fit still runs all of RL."""
+        return cls.pretrain_estimate(profile, cell, cls.configure(profile, dict(cell.overrides)))
+
+    @classmethod
     def pretrain_estimate(cls, profile: Profile, cell: Cell, cfg: Any) -> float:
         """Seconds of the training before RL: :attr:`pretrain_seconds`, scaled like the
         profile's budgets; a method that can measure its own on this machine overrides it."""

@@ -267,6 +267,14 @@ class Method(ABC):
         return profile.env_steps / 800.0 if Info.ENV in cls.needs else 0.0
 
     @classmethod
+    def staged_estimate_seconds(cls, profile: Profile, cell: Cell) -> float:
+        """The share of :meth:`estimate_seconds` that the fit's stages
+        (:mod:`bench.harness.stages`) cover: the most a fit resumed from saved stages skips
+        (the dry run takes saved stages off a cell's estimate up to this).  Default: all of
+        it; a method whose stages cover only part of its training says which part."""
+        return cls.estimate_seconds(profile, cell)
+
+    @classmethod
     def curve_points(cls, profile: Profile, cell: Cell) -> int:
         """Learning-curve points a fit of ``cell`` scores (:mod:`bench.harness.curves`), for
         cost estimates; 0 for a method that reports none."""

@@ -136,12 +136,15 @@ class RunPlan:
         results: the results folder.
         unregistered: methods the cells name that no one registered.
         estimate: the cost of the pending cells (dry run), else None; saved stages the run
-            would restore are taken off it (their measured wall time, at most the cell's own
-            training estimate).
+            would restore are taken off it (:attr:`stage_hours_off`).
         rates: where the estimate's rates come from (dry run), else empty.
         progress: the folder's records as the run (or the dry run) found them.
         resumes: {cell id: ((stage, wall seconds), ...)} of the pending cells whose saved
-            stages this checkout would restore (:func:`saved_stages`; dry run).
+            stages this checkout would restore (:func:`saved_stages`; dry run; a local run
+            only: Ray workers restore no stages).
+        stage_hours_off: the hours :attr:`estimate` lost to those stages: each cell's
+            measured stage time, at most the share of its estimate its stages cover
+            (:meth:`~bench.harness.methods.Method.staged_estimate_seconds`).
         supersedes: {cell id: (record cell id, ...)} of the cells whose rows the folder
             holds records of under another definition
             (:func:`~bench.harness.definition.superseded_records`; dry run).  Those records
@@ -157,15 +160,11 @@ class RunPlan:
     progress: Progress | None = None
     resumes: Mapping[str, tuple[tuple[str, float], ...]] = field(default_factory=dict)
     supersedes: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    stage_hours_off: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.cells:
             raise InputError("a run plan needs at least one cell")
-
-    @property
-    def saved_stage_hours(self) -> float:
-        """The measured wall time of the saved stages in :attr:`resumes`, in hours."""
-        return sum(wall for found in self.resumes.values() for _, wall in found) / 3600
 
     @property
     def suite(self) -> str:
@@ -420,22 +419,23 @@ def plan(options: RunOptions) -> RunPlan:
     with rate_source(options.rates):
         cost = estimate(profile, pending) if pending else Estimate(0.0, 0, 0.0, 0.0, 0.0)
         rates = rates_note(pending or cells)
-    resumes = {c.cell_id: found for c in pending if c.method in methods
+    resumes = {c.cell_id: found for c in pending
+               if options.executor == "local" and c.method in methods
                and (found := saved_stages(records_dir, c, profile))}
+    cut_h = 0.0
     if resumes:
-        # each cell's saved time comes off its own estimate only: a cell whose saved stages
-        # outlast its estimate leaves the others' share alone
+        # each cell's saved time comes off the share of its own estimate that its stages
+        # cover: stages that outlast it leave the rest (DRIL's RL) and the other cells alone
         with rate_source(options.rates):
             cut_h = sum(min(sum(wall for _, wall in resumes[c.cell_id]),
-                            methods.spec(c.method).estimate_seconds(profile, c))
+                            methods.spec(c.method).staged_estimate_seconds(profile, c))
                         for c in pending if c.cell_id in resumes) / 3600
-        train = max(0.0, cost.train_hours - cut_h)
-        cost = replace(cost, train_hours=train,
-                       cpu_hours=cost.cpu_hours - (cost.train_hours - train))
+        cost = replace(cost, train_hours=cost.train_hours - cut_h,
+                       cpu_hours=cost.cpu_hours - cut_h)
     return RunPlan(profile, tuple(cells), results,
                    unregistered=frozenset(c.method for c in cells if c.method not in methods),
                    estimate=cost, rates=rates, progress=progress, resumes=resumes,
-                   supersedes=superseded_records(cells, stored))
+                   supersedes=superseded_records(cells, stored), stage_hours_off=cut_h)
 
 
 def run(options: RunOptions) -> RunPlan:

@@ -129,7 +129,7 @@ class StageStore:
             tmp.mkdir(parents=True)
             save(out, tmp)
             meta = {"stage": name, "commit": self.commit, "wall_s": round(wall, 3),
-                    "created": datetime.now(UTC).isoformat(timespec="seconds"),
+                    "created": datetime.now(UTC).isoformat(timespec="microseconds"),
                     "machine": machine(), "versions": package_versions()}
             (tmp / META).write_text(json.dumps(meta, indent=1))
             shutil.rmtree(final, ignore_errors=True)  # another commit's, or a torn one
