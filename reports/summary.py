@@ -102,6 +102,8 @@ _EPS5 = _at(noise="uniform", eps=0.5, n_pairs=50_000)
 _POOLED = _at(eps=None)
 _EPS1 = _at(noise="uniform", eps=0.1, n_pairs=50_000)
 _CLEAN = _at(noise="uniform", eps=0.0, n_pairs=50_000)
+#: `sanity-mix`: a clean (eps 0) and a fully noisy (eps 1) demonstrator, 25,000 pairs each
+_MIX = _at(noise="uniform, demonstrators 0/1", n_pairs=50_000)
 
 #: published folder -> its headline, in the index's order; a folder not listed here comes
 #: last and shows its labels and tasks only
@@ -132,8 +134,10 @@ HEADLINES: dict[str, Headline] = {
             "BC-Single", "GAIL", "GAIL(imitation)", "DRIL", "PPO(env reward)")),
         "docs/results/sanity.md"),
     "sanity-long": Headline(
-        "clean data (eps 0), 5M env steps, sampled, GAIL(imitation)", "sampled",
-        (Pick("GAIL(imitation)", _CLEAN),), "docs/results/sanity.md"),
+        "5M env steps, sampled, GAIL(imitation) on clean data (eps 0) → IC-GAIL → "
+        "2IWIL(per-pair) on the clean + fully noisy mix", "sampled",
+        (Pick("GAIL(imitation)", _CLEAN), Pick("IC-GAIL", _MIX), Pick("2IWIL(per-pair)", _MIX)),
+        "docs/results/sanity.md"),
     "learner-ceiling-paper": Headline(
         "Ant's own reward, sampled, TRPO (2IWIL's and IC-GAIL's learner) → PPO (DRIL's)",
         "sampled", (Pick("TRPO(env reward)", _CLEAN), Pick("PPO(env reward)", _CLEAN)),
